@@ -1,0 +1,1 @@
+//! Cleaning operations (to be written).

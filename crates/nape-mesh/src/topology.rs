@@ -1,0 +1,1 @@
+//! Edge and component topology of surface meshes (to be written).
