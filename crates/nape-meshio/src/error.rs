@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::mesh::MeshDefect;
+use nape_mesh::MeshDefect;
 
 /// Why a mesh file could not be read or written. Every variant names the file.
 #[derive(Debug, thiserror::Error)]

@@ -1,1 +1,0 @@
-//! Reading and writing mesh files (to be written).
