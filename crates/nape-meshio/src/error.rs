@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use nape_mesh::MeshDefect;
 
+use crate::MeshFormat;
+
 /// Why a mesh file could not be read or written. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
@@ -20,6 +22,14 @@ pub enum MeshError {
     UnknownFormat {
         /// The file.
         path: PathBuf,
+    },
+    /// The format is known, but nape does not write it.
+    #[error("{}: nape does not write {format} files (write .obj, .ply or .stl)", path.display())]
+    UnsupportedWrite {
+        /// The file.
+        path: PathBuf,
+        /// The format its extension names.
+        format: MeshFormat,
     },
     /// The file's contents do not follow its format.
     #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
@@ -40,7 +50,7 @@ pub enum MeshError {
         defect: MeshDefect,
     },
     /// The requested group (OBJ group or object, glTF mesh or node) is not in the file.
-    #[error("{}: no group named {group:?} (the file has: {})", path.display(), available.join(", "))]
+    #[error("{}: no group named {group:?} ({})", path.display(), list_available(available))]
     NoSuchGroup {
         /// The file.
         path: PathBuf,
@@ -49,4 +59,27 @@ pub enum MeshError {
         /// The group names the file does have.
         available: Vec<String>,
     },
+}
+
+/// How [`MeshError::NoSuchGroup`] lists the groups a file has.
+fn list_available(available: &[String]) -> String {
+    if available.is_empty() {
+        "the file has no groups".to_string()
+    } else {
+        format!("the file has: {}", available.join(", "))
+    }
+}
+
+impl MeshError {
+    /// The file the error is about.
+    pub fn path(&self) -> &std::path::Path {
+        match self {
+            MeshError::Io { path, .. }
+            | MeshError::UnknownFormat { path }
+            | MeshError::UnsupportedWrite { path, .. }
+            | MeshError::Parse { path, .. }
+            | MeshError::Defect { path, .. }
+            | MeshError::NoSuchGroup { path, .. } => path,
+        }
+    }
 }

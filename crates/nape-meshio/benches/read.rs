@@ -1,0 +1,2 @@
+//! Read speed on the largest BodyParts3D file.
+fn main() {}

@@ -1,0 +1,1 @@
+//! Volume meshes (to be written).

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs what nape needs on a fresh Debian machine (idempotent; quiet when all is there).
+# Debian packages: TetGen for nape-volume. Python packages (test clients such as meshio) go
+# into .venv when tests/python/requirements.txt exists.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+debs=(libtet1.5-dev tetgen)
+missing=()
+for p in "${debs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" -ne 0 ] && ! command -v sudo >/dev/null; then
+    echo "nape needs Debian packages: ${missing[*]}" >&2
+    echo "install them with: sudo apt-get install -y ${missing[*]}" >&2
+    exit 1
+  fi
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  echo "installing Debian packages: ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
+fi
+
+if [ -f tests/python/requirements.txt ]; then
+  if [ ! -x .venv/bin/python ]; then
+    python3 -m venv .venv
+  fi
+  if ! .venv/bin/python -m pip install -q -r tests/python/requirements.txt; then
+    echo "could not install tests/python/requirements.txt into .venv" >&2
+    exit 1
+  fi
+fi

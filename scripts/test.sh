@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The test command: installs missing dependencies, then runs every Rust test (release build:
+# the real-anatomy tests are heavy) and the Python real-client tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/install-deps.sh
+
+cargo test --workspace --release
+
+if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
+  cargo build --release --bins
+  NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
+fi
