@@ -84,7 +84,15 @@ impl EdgeMap {
             uses.push(h);
         }
         use_start.push(uses.len() as u32);
-        EdgeMap { corner_start, corner_vertex, corner_face, keys, use_start, uses, halfedge_edge }
+        EdgeMap {
+            corner_start,
+            corner_vertex,
+            corner_face,
+            keys,
+            use_start,
+            uses,
+            halfedge_edge,
+        }
     }
 
     /// Number of undirected edges.
@@ -147,13 +155,21 @@ impl EdgeMap {
     /// The half-edge following `h` in its face (starting where `h` ends).
     pub fn halfedge_next(&self, h: u32) -> u32 {
         let f = self.corner_face[h as usize] as usize;
-        if h + 1 == self.corner_start[f + 1] { self.corner_start[f] } else { h + 1 }
+        if h + 1 == self.corner_start[f + 1] {
+            self.corner_start[f]
+        } else {
+            h + 1
+        }
     }
 
     /// The half-edge preceding `h` in its face (ending where `h` starts).
     pub fn halfedge_prev(&self, h: u32) -> u32 {
         let f = self.corner_face[h as usize] as usize;
-        if h == self.corner_start[f] { self.corner_start[f + 1] - 1 } else { h - 1 }
+        if h == self.corner_start[f] {
+            self.corner_start[f + 1] - 1
+        } else {
+            h - 1
+        }
     }
 
     /// The vertex a half-edge ends at.
@@ -168,12 +184,16 @@ impl EdgeMap {
 
     /// Edges used by exactly one face.
     pub fn boundary_edges(&self) -> Vec<usize> {
-        (0..self.edge_count()).filter(|&e| self.edge_face_count(e) == 1).collect()
+        (0..self.edge_count())
+            .filter(|&e| self.edge_face_count(e) == 1)
+            .collect()
     }
 
     /// Edges used by more than two faces.
     pub fn non_manifold_edges(&self) -> Vec<usize> {
-        (0..self.edge_count()).filter(|&e| self.edge_face_count(e) > 2).collect()
+        (0..self.edge_count())
+            .filter(|&e| self.edge_face_count(e) > 2)
+            .collect()
     }
 
     /// Number of two-face edges whose faces walk them in the same direction.
@@ -226,7 +246,10 @@ pub struct UnionFind {
 impl UnionFind {
     /// `n` singleton sets.
     pub fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n as u32).collect(), size: vec![1; n] }
+        UnionFind {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
     }
 
     /// The representative of `x`'s set.
@@ -303,7 +326,10 @@ pub fn face_components(mesh: &SurfaceMesh, edges: &EdgeMap) -> Components {
         }
     }
     let (face_component, count) = uf.labels();
-    Components { face_component, count }
+    Components {
+        face_component,
+        count,
+    }
 }
 
 /// Face fans around vertices: the corners at a vertex that are connected through glued
@@ -359,7 +385,11 @@ pub fn vertex_fans(mesh: &SurfaceMesh, edges: &EdgeMap, mate: &[u32]) -> VertexF
         }
         corner_fan[c as usize] = fan_of_root[r as usize];
     }
-    VertexFans { corner_fan, fan_vertex, fans_per_vertex }
+    VertexFans {
+        corner_fan,
+        fan_vertex,
+        fans_per_vertex,
+    }
 }
 
 /// Vertices around which the faces form more than one fan (joined through manifold edges),
@@ -392,8 +422,7 @@ pub fn boundary_loops(edges: &EdgeMap) -> Vec<Vec<u32>> {
     starts.sort_unstable();
     let mut loops = Vec::new();
     for s in starts {
-        loop {
-            let Some(first) = out_edges.get_mut(&s).and_then(Vec::pop) else { break };
+        while let Some(first) = out_edges.get_mut(&s).and_then(Vec::pop) {
             let mut lp = vec![s];
             let mut cur = first;
             let mut closed = false;
@@ -420,7 +449,9 @@ pub fn boundary_loops(edges: &EdgeMap) -> Vec<Vec<u32>> {
 /// Signed volume (m³) of each component, by the divergence theorem about a common origin.
 pub fn component_volumes(mesh: &SurfaceMesh, components: &Components) -> Vec<f64> {
     let mut vol = vec![0.0; components.count];
-    let Some((lo, hi)) = mesh.bounds() else { return vol };
+    let Some((lo, hi)) = mesh.bounds() else {
+        return vol;
+    };
     let o = nalgebra::center(&lo, &hi);
     for (t, fi) in mesh.triangles() {
         let [a, b, c] = t.map(|i| mesh.positions[i as usize] - o);
@@ -540,8 +571,9 @@ pub fn assess(mesh: &SurfaceMesh) -> MeshQuality {
     let components = face_components(mesh, &edges);
     let volumes = component_volumes(mesh, &components);
     let min_area = DEFAULT_DEGENERATE_AREA_RATIO * bounds_diagonal(mesh).powi(2);
-    let degenerate_faces =
-        (0..mesh.faces.len()).filter(|&f| is_degenerate_face(mesh, f, min_area)).count();
+    let degenerate_faces = (0..mesh.faces.len())
+        .filter(|&f| is_degenerate_face(mesh, f, min_area))
+        .count();
     let (lo, hi) = mesh.bounds().unwrap_or((Point::origin(), Point::origin()));
     MeshQuality {
         vertices: mesh.vertex_count(),
@@ -576,10 +608,19 @@ mod tests {
         let positions = (0..8)
             .map(|i| Point::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
             .collect();
-        let mut m = SurfaceMesh { positions, ..Default::default() };
+        let mut m = SurfaceMesh {
+            positions,
+            ..Default::default()
+        };
         let g = m.group_index("cube");
-        for q in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
-        {
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
             m.push_face(&q, g);
         }
         m

@@ -63,10 +63,11 @@ pub enum MeshError {
 
 /// How [`MeshError::NoSuchGroup`] lists the groups a file has.
 fn list_available(available: &[String]) -> String {
-    if available.is_empty() {
-        "the file has no groups".to_string()
-    } else {
-        format!("the file has: {}", available.join(", "))
+    const SHOWN: usize = 20;
+    match available.len() {
+        0 => "the file has no groups".to_string(),
+        n if n <= SHOWN => format!("the file has: {}", available.join(", ")),
+        n => format!("the file has: {}, and {} more", available[..SHOWN].join(", "), n - SHOWN),
     }
 }
 

@@ -112,16 +112,26 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
         let chunk = if glb { " in the GLB JSON chunk" } else { "" };
         src.error(line, format!("invalid glTF JSON{chunk}: {e}"))
     })?;
-    let doc = Document::from_json(root).map_err(|e| match e {
-        gltf::Error::Validation(errors) => {
-            let shown: Vec<String> =
-                errors.iter().take(3).map(|(path, err)| format!("{path}: {err}")).collect();
-            let more = errors.len().saturating_sub(3);
-            let more = if more > 0 { format!(" (and {more} more)") } else { String::new() };
-            src.whole(format!("invalid glTF document: {}{more}", shown.join("; ")))
-        }
-        other => src.whole(format!("invalid glTF document: {other}")),
-    })?;
+    // Validate as the crate does, but tolerate missing POSITION `min`/`max` (required by the
+    // specification, omitted by some exporters, and not needed here).
+    let mut problems: Vec<String> = Vec::new();
+    {
+        use gltf::json::validation::{Error, Validate};
+        root.validate(&root, gltf::json::Path::new, &mut |path, error| {
+            let path = path().to_string();
+            let bounds = path.ends_with(".min") || path.ends_with(".max");
+            if !(error == Error::Missing && bounds) {
+                problems.push(format!("{path}: {error}"));
+            }
+        });
+    }
+    if !problems.is_empty() {
+        let more = problems.len().saturating_sub(3);
+        let more = if more > 0 { format!(" (and {more} more)") } else { String::new() };
+        problems.truncate(3);
+        return Err(src.whole(format!("invalid glTF document: {}{more}", problems.join("; "))));
+    }
+    let doc = Document::from_json_without_validation(root);
     let base = src.path.parent().unwrap_or(Path::new(""));
     let mut buffers = Vec::new();
     for buffer in doc.buffers() {
@@ -135,7 +145,11 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
                 .to_vec(),
             gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
                 gltf::buffer::Data::from_source(buffer.source(), None)
-                    .map_err(|e| src.whole(format!("buffer {i}: cannot decode its data URI: {e}")))?
+                    .map_err(|e| {
+                        let e = e.to_string();
+                        let e = e.trim_end_matches('.');
+                        src.whole(format!("buffer {i}: cannot decode its data URI: {e}"))
+                    })?
                     .0
             }
             gltf::buffer::Source::Uri(uri) => {

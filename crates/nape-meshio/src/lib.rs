@@ -1,7 +1,7 @@
 //! Mesh file formats for nape: OBJ, STL, PLY, OFF and glTF in; OBJ, PLY and STL out.
 //!
 //! Every file declares its length unit ([`ReadOptions::units`]); readers scale positions to
-//! metres about the origin (never moving them) and return a [`SurfaceMesh`] that passes
+//! metres about the origin (never moving them; see [`LengthUnit::metres`]) and return a [`SurfaceMesh`] that passes
 //! [`SurfaceMesh::check`]. Every error names the file, and text formats give the line:
 //!
 //! ```text
@@ -193,9 +193,24 @@ pub fn read_mesh_bytes(
             }
         }
     };
-    mesh.scale(opts.units.metres());
+    to_metres(&mut mesh, opts.units);
     mesh.check().map_err(|defect| MeshError::Defect { path: src.path_buf(), defect })?;
     Ok(mesh)
+}
+
+/// Scales positions from `unit` to metres about the origin. Units that are a whole fraction
+/// of a metre (mm, cm, dm) divide by that whole number, which rounds correctly (1349.86 mm
+/// becomes 1.34986 m, not 1.3498599999999998 m as multiplying by 0.001 would give).
+fn to_metres(mesh: &mut SurfaceMesh, unit: LengthUnit) {
+    let factor = unit.metres();
+    let per_metre = 1.0 / factor;
+    if factor < 1.0 && per_metre == per_metre.round() {
+        for p in &mut mesh.positions {
+            p.coords /= per_metre;
+        }
+    } else {
+        mesh.scale(factor);
+    }
 }
 
 /// Reads a non-glTF file whole, in file units.

@@ -22,6 +22,7 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     if bytes.is_empty() {
         return Err(src.whole("the file is empty"));
     }
+    text::reject_utf16(bytes, src, "OBJ")?;
     let mut mesh = SurfaceMesh::new();
     let mut group_name: String = src.default_group();
     let mut group: Option<u32> = None;

@@ -34,6 +34,7 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     if bytes.is_empty() {
         return Err(src.whole("the file is empty"));
     }
+    text::reject_utf16(bytes, src, "OFF")?;
     let mut lines = content_lines(bytes);
     let Some((first_line, first)) = lines.next() else {
         return Err(src.whole("the file holds only comments and blank lines"));

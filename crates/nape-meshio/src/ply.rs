@@ -195,14 +195,54 @@ fn is_integer(t: &ScalarType) -> bool {
     !matches!(t, ScalarType::Float | ScalarType::Double)
 }
 
-/// A `ply-rs-bw` error as a message: its line prefix and trailing periods removed.
+/// A `ply-rs-bw` error as a short message: its line prefix, nested details and trailing
+/// periods removed.
 fn crate_message(e: &ply_rs_bw::parser::ParseError) -> String {
     let text = e.to_string();
     let text = match (e.line(), text.strip_prefix("Line ")) {
         (Some(_), Some(rest)) => rest.split_once(": ").map_or(rest, |(_, m)| m).to_string(),
         _ => text,
     };
-    text.replace("\n\t", "; ").trim_end_matches('.').to_string()
+    let first = text.split("\n\t").next().unwrap_or_default();
+    first.trim_end_matches('.').to_string()
+}
+
+/// The name of a scalar type as written in PLY headers.
+fn type_name(t: &ScalarType) -> &'static str {
+    match t {
+        ScalarType::Char => "char",
+        ScalarType::UChar => "uchar",
+        ScalarType::Short => "short",
+        ScalarType::UShort => "ushort",
+        ScalarType::Int => "int",
+        ScalarType::UInt => "uint",
+        ScalarType::Float => "float",
+        ScalarType::Double => "double",
+    }
+}
+
+/// The one-based line `number` of `bytes`, without its line ending.
+fn line_text(bytes: &[u8], number: usize) -> &[u8] {
+    crate::text::Lines::new(bytes).nth(number.saturating_sub(1)).map_or(&[], |(_, l)| l)
+}
+
+/// Why an ASCII element line could not be read: the first value that is not a number, or a
+/// count mismatch.
+fn ascii_line_problem(line: &[u8], def: &ElementDef) -> String {
+    let values: Vec<&[u8]> = crate::text::tokens(line).collect();
+    if let Some(bad) = values.iter().find(|v| crate::text::parse_integer(v, "").is_err()
+        && std::str::from_utf8(v).ok().and_then(|t| t.parse::<f64>().ok()).is_none())
+    {
+        return format!("expected a number, found {}", crate::text::show(bad));
+    }
+    let scalars = def.properties.values().filter(|p| matches!(p.data_type, PropertyType::Scalar(_)));
+    format!(
+        "{} does not match the {} properties the header declares for element `{}` ({} scalars)",
+        crate::text::show(line),
+        def.properties.len(),
+        def.name,
+        scalars.count()
+    )
 }
 
 /// Reads a PLY file.
@@ -210,13 +250,22 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     if bytes.is_empty() {
         return Err(src.whole("the file is empty"));
     }
+    crate::text::reject_utf16(bytes, src, "PLY")?;
     if !bytes.starts_with(b"ply") {
         return Err(src.error(Some(1), "not a PLY file: it does not start with `ply`"));
     }
     let mut reader = Reader::new(Cursor::new(bytes));
-    let header = Parser::<Skip>::new()
-        .read_header(&mut reader)
-        .map_err(|e| src.error(e.line(), format!("invalid PLY header: {}", crate_message(&e))))?;
+    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| {
+        let message = match e.line() {
+            Some(line) if e.to_string().contains("Couldn't parse line") => format!(
+                "cannot parse line {} (expected `format`, `element`, `property`, \
+                 `comment`, `obj_info` or `end_header`)",
+                crate::text::show(line_text(bytes, line))
+            ),
+            _ => crate_message(&e),
+        };
+        src.error(e.line(), format!("invalid PLY header: {message}"))
+    })?;
     let header_end = reader.get_ref().position() as usize;
     let header_lines = bytes[..header_end.min(bytes.len())].iter().filter(|&&b| b == b'\n').count();
     let remaining = bytes.len().saturating_sub(header_end) as u64;
@@ -248,8 +297,12 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     match &list.data_type {
         PropertyType::List(count, value) if is_integer(count) && is_integer(value) => {}
         other => {
+            let shown = match other {
+                PropertyType::List(c, v) => format!("list {} {}", type_name(c), type_name(v)),
+                PropertyType::Scalar(t) => type_name(t).to_string(),
+            };
             return Err(src.whole(format!(
-                "face property `{}` has type {other:?}; it must be a list of integers",
+                "face property `{}` has type `{shown}`; it must be a list of integers",
                 list.name
             )));
         }
@@ -300,9 +353,23 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     let mut face_line = 0;
     for def in header.elements.values() {
         let payload_error = |e: ply_rs_bw::parser::ParseError| {
-            let line = if binary { None } else { e.line() };
-            let message = crate_message(&e);
-            src.error(line, format!("in element `{}`: {message}", def.name))
+            let eof = e.kind() == std::io::ErrorKind::UnexpectedEof;
+            if binary || eof {
+                let line = if binary { None } else { e.line() };
+                let message = if eof {
+                    format!(
+                        "the file ends inside the {} `{}` elements the header declares \
+                         (truncated file?)",
+                        def.count, def.name
+                    )
+                } else {
+                    crate_message(&e)
+                };
+                return src.error(line, format!("in element `{}`: {message}", def.name));
+            }
+            let line = e.line().unwrap_or(0);
+            let problem = ascii_line_problem(line_text(bytes, line), def);
+            src.error(e.line(), format!("in element `{}`: {problem}", def.name))
         };
         match def.name.as_str() {
             "vertex" => {

@@ -76,6 +76,7 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
             bytes.len()
         ),
     };
+    text::reject_utf16(bytes, src, "ASCII STL")?;
     if looks_ascii(bytes) {
         match read_ascii(bytes, src) {
             Ok(mesh) => Ok(mesh),

@@ -42,6 +42,17 @@ impl Source<'_> {
     }
 }
 
+/// Rejects UTF-16 text (recognised by its byte-order mark): nape's text formats are ASCII or
+/// UTF-8.
+pub(crate) fn reject_utf16(bytes: &[u8], src: &Source, format: &str) -> Result<(), MeshError> {
+    if bytes.starts_with(b"\xFF\xFE") || bytes.starts_with(b"\xFE\xFF") {
+        return Err(src.whole(format!(
+            "the file is UTF-16 text; {format} files must be ASCII or UTF-8 (re-save it as UTF-8)"
+        )));
+    }
+    Ok(())
+}
+
 /// The bytes without a leading UTF-8 byte-order mark.
 pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
@@ -116,6 +127,7 @@ pub(crate) fn parse_integer(token: &[u8], what: &str) -> Result<i64, String> {
     let text = as_text(token, what)?;
     text.parse::<i64>().map_err(|e| match e.kind() {
         std::num::IntErrorKind::PosOverflow | std::num::IntErrorKind::NegOverflow => {
+            let what = what.strip_prefix("a ").or(what.strip_prefix("an ")).unwrap_or(what);
             format!("{what} {} is too large", show(token))
         }
         _ => format!("expected {what}, found {}", show(token)),

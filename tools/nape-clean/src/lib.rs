@@ -2,8 +2,11 @@
 //! clean each one with a [`CleanProfile`], optionally merge them into one body, assess the
 //! result, and write cleaned OBJ files plus a JSON report — all or nothing.
 
+pub mod profile;
+
 use std::path::{Path, PathBuf};
 
+use nape_manifest::{Anatomy, Manifest, ManifestError, MeshEntry, RoleKind};
 use nape_mesh::clean::{CleanProfile, OperationReport, clean};
 use nape_mesh::topology::{MeshQuality, assess};
 use nape_mesh::{LengthUnit, SurfaceMesh};
@@ -97,7 +100,28 @@ pub struct Change {
     pub input: Option<PathBuf>,
     /// The operation and its counts.
     #[serde(flatten)]
-    pub report: OperationReport,
+    pub report: ChangeReport,
+}
+
+/// What one operation did: a cleaning operation, or the merge of several inputs.
+#[derive(Clone, Debug, Serialize)]
+#[serde(untagged)]
+pub enum ChangeReport {
+    /// A cleaning operation (serialises with its `operation` tag).
+    Clean(OperationReport),
+    /// The merge of cleaned inputs into one body.
+    Merge(MergeReport),
+}
+
+/// What the merge did.
+#[derive(Clone, Debug, Serialize)]
+pub struct MergeReport {
+    /// Always `merge`.
+    pub operation: &'static str,
+    /// How many inputs were merged.
+    pub inputs_merged: usize,
+    /// Faces in the merged body.
+    pub faces: usize,
 }
 
 /// Why cleaning could not produce its outputs. Every variant names the file.
@@ -127,6 +151,17 @@ pub enum CleanToolError {
         path: PathBuf,
         /// What went wrong.
         message: String,
+    },
+    /// The anatomy directory or its manifest is unusable.
+    #[error(transparent)]
+    Manifest(#[from] ManifestError),
+    /// The files of one body disagree on units or group.
+    #[error("{}: body {body} mixes units or groups across its files; split it or make them agree", manifest)]
+    MixedBody {
+        /// Where the manifest came from.
+        manifest: String,
+        /// The body id.
+        body: String,
     },
     /// Two inputs would be written to the same output file.
     #[error("{} and {} would both be written to {}: rename one or use --merge", a.display(), b.display(), out.display())]
@@ -184,7 +219,7 @@ fn clean_one(
         }
     }
     let (faces_in, vertices_in) = (mesh.face_count(), mesh.vertex_count());
-    let (cleaned, ops) = clean(mesh, &req.profile).map_err(|e| CleanToolError::Clean {
+    let (cleaned, ops) = clean(&mesh, &req.profile).map_err(|e| CleanToolError::Clean {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
@@ -199,7 +234,7 @@ pub fn output_path(out_dir: &Path, input: &Path) -> PathBuf {
 
 /// The cleaned meshes and their report entries, before anything is written.
 pub struct Outcome {
-    /// `(output path, mesh, attribution header lines)` per output.
+    /// `(output path, mesh)` per output.
     pub meshes: Vec<(PathBuf, SurfaceMesh)>,
     /// One report entry per output, in the same order.
     pub reports: Vec<OutputReport>,
@@ -238,13 +273,18 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
                     part.face_groups.iter_mut().for_each(|g| *g = 0);
                 }
                 body.append(&part);
-                changes.extend(
-                    ops.iter().map(|op| Change { input: Some(path.clone()), report: op.clone() }),
-                );
+                changes.extend(ops.iter().map(|op| Change {
+                    input: Some(path.clone()),
+                    report: ChangeReport::Clean(op.clone()),
+                }));
             }
             changes.push(Change {
                 input: None,
-                report: OperationReport::merge(req.inputs.len(), body.face_count()),
+                report: ChangeReport::Merge(MergeReport {
+                    operation: "merge",
+                    inputs_merged: req.inputs.len(),
+                    faces: body.face_count(),
+                }),
             });
             let output = req.out_dir.join(format!("{name}.obj"));
             let report = report_for(
@@ -270,8 +310,10 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
                     });
                 }
                 seen.push((output.clone(), path));
-                let changes =
-                    ops.into_iter().map(|report| Change { input: None, report }).collect();
+                let changes = ops
+                    .into_iter()
+                    .map(|op| Change { input: None, report: ChangeReport::Clean(op) })
+                    .collect();
                 let report = report_for(
                     InputField::One(path.clone()),
                     &output,
@@ -316,29 +358,136 @@ fn report_for(
     }
 }
 
-/// Writes every cleaned mesh and `report.json` into the output directory. Each file is
-/// written atomically; the report is written last.
-pub fn write(req: &Request, outcome: &Outcome) -> Result<PathBuf, CleanToolError> {
-    std::fs::create_dir_all(&req.out_dir)
-        .map_err(|source| CleanToolError::Report { path: req.out_dir.clone(), source })?;
-    let header = attribution_header(&req.inputs);
+/// Writes every cleaned mesh and `report.json` into `out_dir`. Each file is written
+/// atomically; the report is written last. `inputs` are scanned for licence statements that
+/// the outputs repeat.
+pub fn write(out_dir: &Path, inputs: &[PathBuf], outcome: &Outcome) -> Result<PathBuf, CleanToolError> {
+    std::fs::create_dir_all(out_dir)
+        .map_err(|source| CleanToolError::Report { path: out_dir.to_path_buf(), source })?;
+    let header = attribution_header(inputs);
     for (path, mesh) in &outcome.meshes {
-        nape_meshio::write_obj_with_header(path, mesh, &header)
-            .map_err(CleanToolError::Write)?;
+        nape_meshio::write_obj_with_header(path, mesh, &header).map_err(CleanToolError::Write)?;
     }
-    let report_path = req.out_dir.join("report.json");
-    let json = serde_json::to_string_pretty(&outcome.reports).map_err(|e| {
+    let report_path = out_dir.join("report.json");
+    let mut json = serde_json::to_string_pretty(&outcome.reports).map_err(|e| {
         CleanToolError::Report { path: report_path.clone(), source: std::io::Error::other(e) }
     })?;
-    nape_meshio::write_atomic(&report_path, |w| {
-        w.write_all(json.as_bytes())?;
-        w.write_all(b"\n")
-    })
-    .map_err(|e| CleanToolError::Report {
-        path: report_path.clone(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
+    json.push('\n');
+    nape_meshio::write_file_atomically(&report_path, json.as_bytes())
+        .map_err(CleanToolError::Write)?;
     Ok(report_path)
+}
+
+/// A whole anatomy to clean: every body of its manifest (role kinds rigid, muscle and skin;
+/// unused roles such as intervertebral discs are left out).
+#[derive(Clone, Debug)]
+pub struct AnatomyRequest {
+    /// The anatomy directory (with `manifest.toml`, or the BodyParts3D layout).
+    pub anatomy_dir: PathBuf,
+    /// Settings, per role.
+    pub profile: profile::ProfileFile,
+    /// Output directory.
+    pub out_dir: PathBuf,
+    /// Size plausibility check.
+    pub size_check: SizeCheck,
+}
+
+/// One request per body of the anatomy, each merging the body's files into `<body-id>.obj`.
+fn body_requests(req: &AnatomyRequest) -> Result<(Anatomy, Vec<(Request, MeshEntry)>), CleanToolError> {
+    let anatomy = Anatomy::open(&req.anatomy_dir)?;
+    let mut out = Vec::new();
+    for body in anatomy.manifest.bodies() {
+        if body.role.kind() == RoleKind::Unused {
+            continue;
+        }
+        let first = body.meshes[0];
+        if body.meshes.iter().any(|m| m.units != first.units || m.group != first.group) {
+            return Err(CleanToolError::MixedBody {
+                manifest: anatomy.manifest_origin.clone(),
+                body: body.id(),
+            });
+        }
+        let id = body.id();
+        let names: Vec<&str> = body.meshes.iter().map(|m| m.name.as_str()).collect();
+        let entry = MeshEntry {
+            file: PathBuf::from(format!("{id}.obj")),
+            role: body.role,
+            side: body.side,
+            units: nape_mesh::LengthUnit::Metre,
+            name: if body.meshes.len() == 1 { first.name.clone() } else { names.join(", ") },
+            group: None,
+            part: None,
+        };
+        let request = Request {
+            inputs: body.meshes.iter().map(|m| anatomy.path_of(m)).collect(),
+            units: first.units,
+            group: first.group.clone(),
+            merge: Some(id),
+            profile: req.profile.for_role(body.role).clone(),
+            out_dir: req.out_dir.clone(),
+            size_check: req.size_check,
+        };
+        out.push((request, entry));
+    }
+    Ok((anatomy, out))
+}
+
+impl AnatomyRequest {
+    /// How many input files the anatomy's bodies have (for progress).
+    pub fn file_count(&self) -> Result<u64, CleanToolError> {
+        let (_, bodies) = body_requests(self)?;
+        Ok(bodies.iter().map(|(r, _)| r.inputs.len() as u64).sum())
+    }
+}
+
+/// A cleaned anatomy before anything is written.
+pub struct AnatomyOutcome {
+    /// Every body's cleaned mesh, in manifest body order.
+    pub meshes: Vec<(PathBuf, SurfaceMesh)>,
+    /// One report entry per body.
+    pub reports: Vec<OutputReport>,
+    /// The manifest of the cleaned bodies (units m, one file per body).
+    pub manifest: Manifest,
+    /// Every input file read.
+    pub inputs: Vec<PathBuf>,
+}
+
+/// Cleans every body of an anatomy (bodies and their files in parallel); writes nothing.
+pub fn prepare_anatomy(
+    req: &AnatomyRequest,
+    progress: &(dyn Fn() + Sync),
+) -> Result<AnatomyOutcome, CleanToolError> {
+    let (anatomy, bodies) = body_requests(req)?;
+    let results: Vec<_> = bodies.par_iter().map(|(r, _)| prepare(r, progress)).collect();
+    let mut outcome = AnatomyOutcome {
+        meshes: Vec::new(),
+        reports: Vec::new(),
+        manifest: Manifest { anatomy: anatomy.manifest.anatomy.clone(), mesh: Vec::new() },
+        inputs: Vec::new(),
+    };
+    for ((request, entry), result) in bodies.into_iter().zip(results) {
+        let body = result?;
+        outcome.meshes.extend(body.meshes);
+        outcome.reports.extend(body.reports);
+        outcome.manifest.mesh.push(entry);
+        outcome.inputs.extend(request.inputs);
+    }
+    Ok(outcome)
+}
+
+/// Writes a cleaned anatomy: one OBJ per body, `report.json` and `manifest.toml`.
+pub fn write_anatomy(req: &AnatomyRequest, outcome: &AnatomyOutcome) -> Result<(), CleanToolError> {
+    let parts = Outcome { meshes: outcome.meshes.clone(), reports: outcome.reports.clone() };
+    write(&req.out_dir, &outcome.inputs, &parts)?;
+    let manifest_path = req.out_dir.join("manifest.toml");
+    let text = format!(
+        "# Cleaned by nape-clean from {}; units are metres.\n{}",
+        req.anatomy_dir.display(),
+        outcome.manifest.to_toml()
+    );
+    nape_meshio::write_file_atomically(&manifest_path, text.as_bytes())
+        .map_err(CleanToolError::Write)?;
+    Ok(())
 }
 
 /// Licence or attribution comment lines found at the top of the inputs (BodyParts3D files

@@ -42,7 +42,9 @@ pub fn self_intersecting_faces(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
 fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
     let tris: Vec<([u32; 3], usize)> = mesh
         .triangles()
-        .filter(|(t, _)| t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && mesh.triangle_area(*t) > 0.0)
+        .filter(|(t, _)| {
+            t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && mesh.triangle_area(*t) > 0.0
+        })
         .collect();
     if tris.len() < 2 {
         return Vec::new();
@@ -54,7 +56,10 @@ fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
             let [a, b, c] = t.map(|i| pos[i as usize]);
             let lo = a.inf(&b).inf(&c);
             let hi = a.sup(&b).sup(&c);
-            Aabb::new(PVector::new(lo.x, lo.y, lo.z), PVector::new(hi.x, hi.y, hi.z))
+            Aabb::new(
+                PVector::new(lo.x, lo.y, lo.z),
+                PVector::new(hi.x, hi.y, hi.z),
+            )
         })
         .collect();
     let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);

@@ -25,7 +25,11 @@ pub struct WeldReport {
 ///
 /// Uses a spatial hash with cells of the tolerance's size: O(n) expected.
 pub fn weld_vertices(mesh: &mut SurfaceMesh, tolerance_m: f64) -> WeldReport {
-    let tol = if tolerance_m.is_finite() && tolerance_m > 0.0 { tolerance_m } else { 0.0 };
+    let tol = if tolerance_m.is_finite() && tolerance_m > 0.0 {
+        tolerance_m
+    } else {
+        0.0
+    };
     let n = mesh.positions.len();
     let mut map: Vec<u32> = (0..n as u32).collect();
     let mut merged = 0;
@@ -46,8 +50,7 @@ pub fn weld_vertices(mesh: &mut SurfaceMesh, tolerance_m: f64) -> WeldReport {
         };
         let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::with_capacity(n);
         let tol2 = tol * tol;
-        for i in 0..n {
-            let p = mesh.positions[i];
+        for (i, &p) in mesh.positions.iter().enumerate() {
             let c = cell(&p);
             let mut found = None;
             'search: for dx in -1i64..=1 {

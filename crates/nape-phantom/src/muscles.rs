@@ -1,0 +1,204 @@
+//! The muscles: sternocleidomastoid, sternohyoid, thyrohyoid and the neck part of the
+//! trapezius, each a swept slab (see [`crate::sweep`]) between ridges that sit a little
+//! inside the bones they attach to.
+
+use nape_manifest::Role;
+
+use crate::bones::Bone;
+use crate::layout::{Layout, MM, mm};
+use crate::sdf::{P3, Sdf};
+use crate::sweep::{CrossCurve, Layer, Muscle, MuscleSpec, Obstacle, SphereSet, sweep};
+
+/// One muscle file (left side; the right side is its mirror image).
+pub(crate) struct MuscleDef {
+    pub role: Role,
+    pub muscle: Muscle,
+    /// Stems of the bones it attaches to.
+    pub attachments: Vec<&'static str>,
+}
+
+fn find<'a>(bones: &'a [Bone], stem: &str) -> &'a Sdf {
+    // Every stem used below exists in `bones::bones`; fall back to the first bone otherwise.
+    bones.iter().find(|b| b.stem == stem).map(|b| &b.sdf).unwrap_or(&bones[0].sdf)
+}
+
+/// `p` moved to `depth` metres inside `bone`.
+fn snap(bone: &Sdf, p: P3, depth: f64) -> P3 {
+    bone.project(&p, -depth, 1e-4, 30, 0.005)
+}
+
+fn snap_all(bone: &Sdf, pts: &[P3], depth: f64) -> Vec<P3> {
+    pts.iter().map(|&p| snap(bone, p, depth)).collect()
+}
+
+fn lx(lay: &Layout, x: f64, y: f64, z: f64) -> P3 {
+    lay.larynx.p(x, y + 4.92, z - 75.0)
+}
+
+/// Builds the left muscles in dependency order (thyrohyoid, sternohyoid,
+/// sternocleidomastoid, trapezius); each later muscle keeps clear of the earlier ones.
+pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64) -> Vec<MuscleDef> {
+    let obstacles_of = |extra: &[Sdf]| -> Vec<Obstacle> {
+        let mut v: Vec<Obstacle> = bones.iter().map(|b| Obstacle { sdf: &b.sdf, bounds: b.sdf.bounds() }).collect();
+        for e in extra {
+            v.push(Obstacle { sdf: e, bounds: e.bounds() });
+        }
+        v
+    };
+    let edge = |base_mm: f64| base_mm * MM / density;
+    let hyoid = find(bones, "hyoid");
+    let thyroid = find(bones, "thyroid");
+    let sternum = find(bones, "sternum");
+    let clavicle = find(bones, "clavicle-left");
+    let scapula = find(bones, "scapula-left");
+    let cranium = find(bones, "cranium");
+    let head = &lay.head;
+    let mut out: Vec<MuscleDef> = Vec::new();
+    let mut done: Vec<Sdf> = Vec::new();
+
+    // Thyrohyoid: oblique line of the thyroid lamina to the greater horn of the hyoid.
+    let th = {
+        let spec = MuscleSpec {
+            curves: vec![
+                CrossCurve::by_length(snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], 1.2 * MM)),
+                CrossCurve::by_length(vec![lx(lay, 10.5, -50.0, 70.0), lx(lay, 21.0, -36.0, 72.0)]),
+                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], 1.0 * MM)),
+            ],
+            thickness: 5.0 * MM * lay.var.larynx,
+            ramps: [6.0 * MM, 6.0 * MM],
+            free_ends: [0.2, 0.2],
+            layer: None,
+            obstacles: obstacles_of(&[]),
+            clearance: 1.0 * MM,
+            edge: edge(2.0),
+        };
+        sweep(&spec)
+    };
+    done.push(spheres_sdf(&th));
+    out.push(MuscleDef { role: Role::Thyrohyoid, muscle: th, attachments: vec!["thyroid", "hyoid"] });
+
+    // Sternohyoid: lower border of the hyoid body to the back of the manubrium.
+    let sh = {
+        let spec = MuscleSpec {
+            curves: vec![
+                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)], 1.0 * MM)),
+                CrossCurve::by_length(vec![lx(lay, 4.0, -68.0, 66.0), lx(lay, 16.0, -60.0, 66.0)]),
+                CrossCurve::by_length(vec![lx(lay, 3.0, -61.0, 40.0), lx(lay, 17.0, -54.0, 40.0)]),
+                CrossCurve::by_length(vec![mm(4.0, -56.0, 0.0), mm(19.0, -53.0, 0.0)]),
+                CrossCurve::by_length(vec![mm(5.0, -49.5, -25.0), mm(19.0, -48.5, -25.0)]),
+                CrossCurve::by_length(snap_all(sternum, &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)], 2.0 * MM)),
+            ],
+            thickness: 6.0 * MM,
+            ramps: [7.0 * MM, 8.0 * MM],
+            free_ends: [0.08, 0.08],
+            layer: None,
+            obstacles: obstacles_of(&done),
+            clearance: 1.5 * MM,
+            edge: edge(2.5),
+        };
+        sweep(&spec)
+    };
+    done.push(spheres_sdf(&sh));
+    out.push(MuscleDef { role: Role::Sternohyoid, muscle: sh, attachments: vec!["hyoid", "sternum"] });
+
+    // Sternocleidomastoid: mastoid process and superior nuchal line to the manubrium and the
+    // medial third of the clavicle.
+    let scm = {
+        let top = snap_all(cranium, &[head.p(45.0, -24.0, 0.0), head.p(55.0, 4.0, 20.0)], 2.0 * MM);
+        let bottom = vec![
+            snap(sternum, mm(6.0, -65.0, -42.0), 2.0 * MM),
+            mm(24.0, -67.0, -33.0),
+            snap(clavicle, lay.girdle(50.0, -68.0, -24.0), 2.0 * MM),
+        ];
+        let spec = MuscleSpec {
+            curves: vec![
+                CrossCurve::by_length(top),
+                CrossCurve::by_length(vec![head.p(49.0, -36.0, -28.0), head.p(57.0, -10.0, -22.0)]),
+                CrossCurve::by_length(vec![mm(30.0, -56.0, 62.0), mm(46.0, -30.0, 66.0)]),
+                CrossCurve::by_length(vec![mm(15.0, -62.0, 12.0), mm(40.0, -52.0, 8.0)]),
+                CrossCurve::by_length(bottom),
+            ],
+            thickness: 10.0 * MM,
+            ramps: [12.0 * MM, 12.0 * MM],
+            free_ends: [0.12, 0.1],
+            layer: Some(Layer { envelope, depth: 11.0 * MM }),
+            obstacles: obstacles_of(&done),
+            clearance: 1.5 * MM,
+            edge: edge(3.5),
+        };
+        sweep(&spec)
+    };
+    done.push(spheres_sdf(&scm));
+    out.push(MuscleDef {
+        role: Role::Sternocleidomastoid,
+        muscle: scm,
+        attachments: vec!["cranium", "sternum", "clavicle-left"],
+    });
+
+    // Trapezius, descending and transverse parts: superior nuchal line, nuchal ligament and
+    // the spinous processes of C7-T2, to the lateral third of the clavicle, the acromion and
+    // the spine of the scapula.
+    let trap = {
+        let tip = |label: &str| {
+            lay.vertebra(label).map(|v| v.frame.p(2.0, v.tip.0, v.tip.1)).unwrap_or(P3::origin())
+        };
+        let c7 = find(bones, "c7");
+        let t1 = find(bones, "t1");
+        let t2 = find(bones, "t2");
+        let origin = CrossCurve::with_knots(
+            vec![
+                snap(cranium, head.p(30.0, 62.0, 30.0), 2.0 * MM),
+                snap(cranium, head.p(2.0, 72.0, 38.0), 2.0 * MM),
+                mm(2.0, 50.0, 88.0 * lay.var.neck_length),
+                snap(c7, tip("C7"), 1.5 * MM),
+                snap(t1, tip("T1"), 1.5 * MM),
+                snap(t2, tip("T2"), 1.5 * MM),
+            ],
+            vec![0.0, 0.08, 0.33, 0.58, 0.8, 1.0],
+        );
+        let insertion = CrossCurve::with_knots(
+            vec![
+                snap(clavicle, lay.girdle(100.0, -44.0, -14.0), 2.0 * MM),
+                snap(clavicle, lay.girdle(138.0, -14.0, -3.0), 2.0 * MM),
+                snap(scapula, lay.girdle(150.0, 6.0, -7.0), 2.0 * MM),
+                snap(scapula, lay.girdle(124.0, 38.0, -20.0), 2.0 * MM),
+                snap(scapula, lay.girdle(95.0, 50.0, -37.0), 2.0 * MM),
+            ],
+            vec![0.0, 0.35, 0.6, 0.8, 1.0],
+        );
+        let depth = 9.0 * MM;
+        let mid_v: Vec<f64> = (0..=12).map(|k| k as f64 / 12.0).collect();
+        let middle = CrossCurve::with_knots(
+            mid_v
+                .iter()
+                .map(|&v| {
+                    let m = nalgebra::center(&origin.at(v), &insertion.at(v));
+                    envelope.project(&m, -depth, 1e-4, 30, 0.02)
+                })
+                .collect(),
+            mid_v.clone(),
+        );
+        let spec = MuscleSpec {
+            curves: vec![origin, middle, insertion],
+            thickness: 6.0 * MM,
+            ramps: [10.0 * MM, 10.0 * MM],
+            free_ends: [0.1, 0.1],
+            layer: Some(Layer { envelope, depth }),
+            obstacles: obstacles_of(&done),
+            clearance: 1.5 * MM,
+            edge: edge(4.5),
+        };
+        sweep(&spec)
+    };
+    out.push(MuscleDef {
+        role: Role::Trapezius,
+        muscle: trap,
+        attachments: vec!["cranium", "c7", "t1", "t2", "clavicle-left", "scapula-left"],
+    });
+    out
+}
+
+/// The union of a muscle's spheres as a distance function (reach 12 mm).
+pub(crate) fn spheres_sdf(m: &Muscle) -> Sdf {
+    Sdf::Spheres { set: std::sync::Arc::new(SphereSet::new(m.spheres.clone(), 12.0 * MM)) }
+}

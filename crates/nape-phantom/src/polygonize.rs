@@ -1,0 +1,674 @@
+//! Turning a signed distance function into a closed, 2-manifold, outward-oriented triangle
+//! mesh.
+//!
+//! 1. Marching tetrahedra on a body-centred cubic lattice of spacing `h` (every tetrahedron
+//!    has two cube centres and two corners). A piecewise-linear zero set on a conforming
+//!    tetrahedralization with no lattice value exactly zero is always a closed 2-manifold
+//!    without self-intersections, and the orientation comes from a case table, never from
+//!    geometry, so it is consistent even for tiny triangles.
+//! 2. Blocks of the lattice whose centre is farther from the surface than their radius
+//!    (with a Lipschitz safety factor) are skipped, so only a narrow band is evaluated.
+//! 3. Remeshing: short edges are collapsed (only when the link condition holds and no
+//!    triangle flips), edges are flipped to even out vertex valences, and vertices are
+//!    relaxed tangentially and projected back onto the zero set.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use crate::sdf::{Aabb, P3, Sdf, V3};
+
+/// A triangle mesh under construction.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TriMesh {
+    pub positions: Vec<P3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// Knobs of [`polygonize`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PolygonizeOptions {
+    /// Lattice spacing in metres.
+    pub h: f64,
+    /// Rounds of collapse, flip and relaxation.
+    pub rounds: usize,
+}
+
+const BLOCK: usize = 8;
+/// Safety factor on the Lipschitz constant of the distance functions when skipping blocks.
+const LIPSCHITZ: f64 = 2.0;
+
+/// Polygonizes the zero set of `sdf` inside `bounds`.
+pub(crate) fn polygonize(sdf: &Sdf, bounds: &Aabb, opts: &PolygonizeOptions) -> TriMesh {
+    let mut mesh = marching_tetrahedra(sdf, bounds, opts.h);
+    improve(&mut mesh, sdf, opts.h, opts.rounds);
+    mesh
+}
+
+/// A lattice point id: corners are even, cube centres odd.
+fn corner_id(i: usize, j: usize, k: usize, n: [usize; 3]) -> u64 {
+    ((((i * (n[1] + 1)) + j) * (n[2] + 1) + k) as u64) << 1
+}
+
+fn centre_id(i: usize, j: usize, k: usize, n: [usize; 3]) -> u64 {
+    (((((i * (n[1] + 1)) + j) * (n[2] + 1) + k) as u64) << 1) | 1
+}
+
+struct Lattice {
+    origin: P3,
+    h: f64,
+    /// Number of cubes per axis.
+    n: [usize; 3],
+}
+
+impl Lattice {
+    fn corner(&self, i: usize, j: usize, k: usize) -> P3 {
+        self.origin + V3::new(i as f64, j as f64, k as f64) * self.h
+    }
+    fn centre(&self, i: usize, j: usize, k: usize) -> P3 {
+        self.origin + V3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * self.h
+    }
+}
+
+/// One block's output: triangles as triples of lattice edges, and the edge points.
+struct BlockOut {
+    triangles: Vec<[(u64, u64); 3]>,
+    points: Vec<((u64, u64), P3)>,
+}
+
+fn marching_tetrahedra(sdf: &Sdf, bounds: &Aabb, h: f64) -> TriMesh {
+    let pad = 2.0 * h;
+    let lo = P3::new(
+        ((bounds.min.x - pad) / h).floor() * h,
+        ((bounds.min.y - pad) / h).floor() * h,
+        ((bounds.min.z - pad) / h).floor() * h,
+    );
+    let size = bounds.max - lo + V3::repeat(pad);
+    let n = [
+        ((size.x / h).ceil() as usize).max(2),
+        ((size.y / h).ceil() as usize).max(2),
+        ((size.z / h).ceil() as usize).max(2),
+    ];
+    let lat = Lattice { origin: lo, h, n };
+    let nb = [n[0].div_ceil(BLOCK), n[1].div_ceil(BLOCK), n[2].div_ceil(BLOCK)];
+    let blocks: Vec<[usize; 3]> = (0..nb[0])
+        .flat_map(|a| (0..nb[1]).flat_map(move |b| (0..nb[2]).map(move |c| [a, b, c])))
+        .collect();
+    let outs: Vec<BlockOut> = blocks.par_iter().map(|b| march_block(sdf, &lat, *b)).collect();
+
+    let mut map: HashMap<(u64, u64), u32> = HashMap::new();
+    let mut points: HashMap<(u64, u64), P3> = HashMap::new();
+    let mut mesh = TriMesh::default();
+    for out in &outs {
+        for (key, p) in &out.points {
+            points.entry(*key).or_insert(*p);
+        }
+    }
+    for out in &outs {
+        for tri in &out.triangles {
+            let mut t = [0u32; 3];
+            for (c, key) in tri.iter().enumerate() {
+                let next = mesh.positions.len() as u32;
+                let id = *map.entry(*key).or_insert(next);
+                if id == next {
+                    mesh.positions.push(points[key]);
+                }
+                t[c] = id;
+            }
+            mesh.triangles.push(t);
+        }
+    }
+    mesh
+}
+
+/// Even permutations putting each inside set first, per inside mask (bit i = vertex i).
+fn march_block(sdf: &Sdf, lat: &Lattice, b: [usize; 3]) -> BlockOut {
+    let mut out = BlockOut { triangles: Vec::new(), points: Vec::new() };
+    let n = lat.n;
+    let i0 = b[0] * BLOCK;
+    let j0 = b[1] * BLOCK;
+    let k0 = b[2] * BLOCK;
+    let ni = BLOCK.min(n[0] - i0);
+    let nj = BLOCK.min(n[1] - j0);
+    let nk = BLOCK.min(n[2] - k0);
+    // Skip blocks certainly free of the surface.
+    let c = lat.origin
+        + V3::new(
+            i0 as f64 + ni as f64 * 0.5,
+            j0 as f64 + nj as f64 * 0.5,
+            k0 as f64 + nk as f64 * 0.5,
+        ) * lat.h;
+    let radius = 0.5 * lat.h * (((ni + 1).pow(2) + (nj + 1).pow(2) + (nk + 1).pow(2)) as f64).sqrt();
+    if sdf.eval(&c).abs() > LIPSCHITZ * radius + lat.h {
+        return out;
+    }
+    // Corner values (ni+1)^3 and centre values (ni+1)^3 (one extra layer of centres).
+    let dim = [ni + 1, nj + 1, nk + 1];
+    let idx = |i: usize, j: usize, k: usize| (i * dim[1] + j) * dim[2] + k;
+    let total = dim[0] * dim[1] * dim[2];
+    let mut fc = vec![0.0; total];
+    let mut fm = vec![f64::INFINITY; total];
+    for i in 0..dim[0] {
+        for j in 0..dim[1] {
+            for k in 0..dim[2] {
+                fc[idx(i, j, k)] = sdf.eval(&lat.corner(i0 + i, j0 + j, k0 + k));
+                let (gi, gj, gk) = (i0 + i, j0 + j, k0 + k);
+                if gi < n[0] && gj < n[1] && gk < n[2] {
+                    fm[idx(i, j, k)] = sdf.eval(&lat.centre(gi, gj, gk));
+                }
+            }
+        }
+    }
+    // Octahedra between centre (i,j,k) and its +d neighbour, for every cube in the block.
+    for i in 0..ni {
+        for j in 0..nj {
+            for k in 0..nk {
+                for d in 0..3 {
+                    let (mut a, mut bq) = ([i, j, k], [i, j, k]);
+                    bq[d] += 1;
+                    if i0 + bq[0] >= n[0] || j0 + bq[1] >= n[1] || k0 + bq[2] >= n[2] {
+                        continue;
+                    }
+                    // Face corners at plane bq[d], in cyclic order.
+                    let (e1, e2) = ((d + 1) % 3, (d + 2) % 3);
+                    let mut face = [[0usize; 3]; 4];
+                    for (q, (s1, s2)) in [(0, 0), (1, 0), (1, 1), (0, 1)].into_iter().enumerate() {
+                        let mut f = a;
+                        f[d] = bq[d];
+                        f[e1] += s1;
+                        f[e2] += s2;
+                        face[q] = f;
+                    }
+                    a = [i, j, k];
+                    for q in 0..4 {
+                        let fa = face[q];
+                        let fb = face[(q + 1) % 4];
+                        let verts = [
+                            Vert::centre(a, [i0, j0, k0], &fm, &idx, lat),
+                            Vert::centre(bq, [i0, j0, k0], &fm, &idx, lat),
+                            Vert::corner(fa, [i0, j0, k0], &fc, &idx, lat),
+                            Vert::corner(fb, [i0, j0, k0], &fc, &idx, lat),
+                        ];
+                        march_tet(verts, &mut out);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[derive(Clone, Copy)]
+struct Vert {
+    id: u64,
+    p: P3,
+    f: f64,
+}
+
+impl Vert {
+    fn corner(
+        l: [usize; 3],
+        o: [usize; 3],
+        fc: &[f64],
+        idx: &dyn Fn(usize, usize, usize) -> usize,
+        lat: &Lattice,
+    ) -> Vert {
+        let (gi, gj, gk) = (o[0] + l[0], o[1] + l[1], o[2] + l[2]);
+        Vert { id: corner_id(gi, gj, gk, lat.n), p: lat.corner(gi, gj, gk), f: fc[idx(l[0], l[1], l[2])] }
+    }
+    fn centre(
+        l: [usize; 3],
+        o: [usize; 3],
+        fm: &[f64],
+        idx: &dyn Fn(usize, usize, usize) -> usize,
+        lat: &Lattice,
+    ) -> Vert {
+        let (gi, gj, gk) = (o[0] + l[0], o[1] + l[1], o[2] + l[2]);
+        Vert { id: centre_id(gi, gj, gk, lat.n), p: lat.centre(gi, gj, gk), f: fm[idx(l[0], l[1], l[2])] }
+    }
+}
+
+fn edge_point(a: &Vert, b: &Vert, out: &mut BlockOut) -> (u64, u64) {
+    // `a` inside (f < 0), `b` outside (f >= 0).
+    let key = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
+    let t = (a.f / (a.f - b.f)).clamp(0.02, 0.98);
+    out.points.push((key, a.p + (b.p - a.p) * t));
+    key
+}
+
+fn march_tet(mut v: [Vert; 4], out: &mut BlockOut) {
+    let inside = |x: &Vert| x.f < 0.0;
+    let mask = (0..4).fold(0u8, |m, i| m | (u8::from(inside(&v[i])) << i));
+    if mask == 0 || mask == 15 {
+        return;
+    }
+    // Positive orientation: (v1 - v0) . ((v2 - v0) x (v3 - v0)) > 0.
+    let det = (v[1].p - v[0].p).dot(&(v[2].p - v[0].p).cross(&(v[3].p - v[0].p)));
+    if det < 0.0 {
+        v.swap(2, 3);
+    }
+    let mask = (0..4).fold(0u8, |m, i| m | (u8::from(inside(&v[i])) << i));
+    let count = mask.count_ones();
+    match count {
+        1 | 3 => {
+            // The lone vertex first, by an even permutation.
+            let lone = if count == 1 { mask } else { !mask & 15 };
+            let perm = match lone {
+                1 => [0, 1, 2, 3],
+                2 => [1, 0, 3, 2],
+                4 => [2, 3, 0, 1],
+                _ => [3, 2, 1, 0],
+            };
+            let [a, b, c, d] = perm.map(|i| v[i]);
+            if count == 1 {
+                let t = [edge_point(&a, &b, out), edge_point(&a, &c, out), edge_point(&a, &d, out)];
+                out.triangles.push(t);
+            } else {
+                let t = [edge_point(&b, &a, out), edge_point(&d, &a, out), edge_point(&c, &a, out)];
+                out.triangles.push(t);
+            }
+        }
+        _ => {
+            // Inside pair first, by an even permutation.
+            let perm = match mask {
+                0b0011 => [0, 1, 2, 3],
+                0b1100 => [2, 3, 0, 1],
+                0b0101 => [0, 2, 3, 1],
+                0b1010 => [1, 3, 2, 0],
+                0b1001 => [0, 3, 1, 2],
+                _ => [1, 2, 0, 3], // 0b0110
+            };
+            let [a, b, c, d] = perm.map(|i| v[i]);
+            let pac = a.p + (c.p - a.p) * (a.f / (a.f - c.f)).clamp(0.02, 0.98);
+            let pbd = b.p + (d.p - b.p) * (b.f / (b.f - d.f)).clamp(0.02, 0.98);
+            let pad = a.p + (d.p - a.p) * (a.f / (a.f - d.f)).clamp(0.02, 0.98);
+            let pbc = b.p + (c.p - b.p) * (b.f / (b.f - c.f)).clamp(0.02, 0.98);
+            let ac = edge_point(&a, &c, out);
+            let ad = edge_point(&a, &d, out);
+            let bd = edge_point(&b, &d, out);
+            let bc = edge_point(&b, &c, out);
+            // Quad ac, ad, bd, bc: split along the shorter diagonal.
+            if (pac - pbd).norm_squared() <= (pad - pbc).norm_squared() {
+                out.triangles.push([ac, ad, bd]);
+                out.triangles.push([ac, bd, bc]);
+            } else {
+                out.triangles.push([ac, ad, bc]);
+                out.triangles.push([ad, bd, bc]);
+            }
+        }
+    }
+}
+
+/// Mutable triangle mesh with vertex-face incidences, for collapses and flips.
+struct Editable {
+    pos: Vec<P3>,
+    tris: Vec<[u32; 3]>,
+    alive: Vec<bool>,
+    vf: Vec<Vec<u32>>,
+}
+
+impl Editable {
+    fn new(m: &TriMesh) -> Self {
+        let mut vf = vec![Vec::new(); m.positions.len()];
+        for (f, t) in m.triangles.iter().enumerate() {
+            for &v in t {
+                vf[v as usize].push(f as u32);
+            }
+        }
+        Editable { pos: m.positions.clone(), tris: m.triangles.clone(), alive: vec![true; m.triangles.len()], vf }
+    }
+
+    fn faces_of(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
+        self.vf[v as usize].iter().copied().filter(|&f| self.alive[f as usize])
+    }
+
+    fn neighbours(&self, v: u32) -> Vec<u32> {
+        let mut n: Vec<u32> = self
+            .faces_of(v)
+            .flat_map(|f| self.tris[f as usize])
+            .filter(|&w| w != v)
+            .collect();
+        n.sort_unstable();
+        n.dedup();
+        n
+    }
+
+    fn normal(&self, t: [u32; 3]) -> V3 {
+        let [a, b, c] = t.map(|i| self.pos[i as usize]);
+        (b - a).cross(&(c - a))
+    }
+
+    /// Faces containing both `a` and `b`.
+    fn edge_faces(&self, a: u32, b: u32) -> Vec<u32> {
+        self.faces_of(a).filter(|&f| self.tris[f as usize].contains(&b)).collect()
+    }
+
+    /// Collapses `a` into `b` at position `p` if that keeps the mesh a valid manifold with no
+    /// flipped triangle.
+    fn try_collapse(&mut self, a: u32, b: u32, p: P3, max_edge: f64) -> bool {
+        let shared = self.edge_faces(a, b);
+        if shared.len() != 2 {
+            return false;
+        }
+        let opposite: Vec<u32> = shared
+            .iter()
+            .map(|&f| self.tris[f as usize].into_iter().find(|&w| w != a && w != b).unwrap_or(a))
+            .collect();
+        let na = self.neighbours(a);
+        let nb = self.neighbours(b);
+        let common: Vec<u32> = na.iter().copied().filter(|w| nb.binary_search(w).is_ok()).collect();
+        if common.len() != 2 || !opposite.iter().all(|o| common.contains(o)) {
+            return false;
+        }
+        // Keep closed meshes from collapsing below a tetrahedron.
+        if na.len() <= 3 || nb.len() <= 3 {
+            return false;
+        }
+        for &o in &opposite {
+            if self.neighbours(o).len() <= 3 {
+                return false;
+            }
+        }
+        // No flips, no long edges, no needles.
+        for v in [a, b] {
+            for f in self.faces_of(v).collect::<Vec<_>>() {
+                if shared.contains(&f) {
+                    continue;
+                }
+                let t = self.tris[f as usize];
+                let before = self.normal(t);
+                let old = [self.pos[a as usize], self.pos[b as usize]];
+                self.pos[a as usize] = p;
+                self.pos[b as usize] = p;
+                let after = self.normal(t);
+                let [x, y, z] = t.map(|i| self.pos[i as usize]);
+                self.pos[a as usize] = old[0];
+                self.pos[b as usize] = old[1];
+                let la = (y - x).norm().max((z - y).norm()).max((x - z).norm());
+                if la > max_edge {
+                    return false;
+                }
+                let bn = before.norm();
+                let an = after.norm();
+                if an < 1e-30 || bn < 1e-30 {
+                    continue;
+                }
+                if before.dot(&after) < 0.5 * bn * an {
+                    return false;
+                }
+            }
+        }
+        for &f in &shared {
+            self.alive[f as usize] = false;
+        }
+        let moved: Vec<u32> = self.faces_of(a).collect();
+        for f in moved {
+            for c in self.tris[f as usize].iter_mut() {
+                if *c == a {
+                    *c = b;
+                }
+            }
+            self.vf[b as usize].push(f);
+        }
+        self.vf[a as usize].clear();
+        self.pos[b as usize] = p;
+        true
+    }
+
+    /// Flips edge `a b` if that evens out valences, keeps the surface nearly unchanged and
+    /// does not create a duplicate edge.
+    fn try_flip(&mut self, a: u32, b: u32, valence: &mut [i32]) -> bool {
+        let shared = self.edge_faces(a, b);
+        if shared.len() != 2 {
+            return false;
+        }
+        let (f0, f1) = (shared[0] as usize, shared[1] as usize);
+        // Orient: f0 = (a, b, c), f1 = (b, a, d).
+        let t0 = self.tris[f0];
+        let rot = |t: [u32; 3], first: u32| {
+            let i = t.iter().position(|&x| x == first).unwrap_or(0);
+            [t[i], t[(i + 1) % 3], t[(i + 2) % 3]]
+        };
+        let r0 = rot(t0, a);
+        let (f0, f1) = if r0[1] == b { (f0, f1) } else { (f1, f0) };
+        let r0 = rot(self.tris[f0], a);
+        let r1 = rot(self.tris[f1], b);
+        if r0[1] != b || r1[1] != a {
+            return false;
+        }
+        let c = r0[2];
+        let d = r1[2];
+        if c == d || self.neighbours(c).binary_search(&d).is_ok() {
+            return false;
+        }
+        let va = |v: u32| valence[v as usize];
+        let target = |v: u32| 6;
+        let dev = |x: i32, v: u32| (x - target(v)).pow(2);
+        let before = dev(va(a), a) + dev(va(b), b) + dev(va(c), c) + dev(va(d), d);
+        let after = dev(va(a) - 1, a) + dev(va(b) - 1, b) + dev(va(c) + 1, c) + dev(va(d) + 1, d);
+        if after >= before || va(a) <= 3 || va(b) <= 3 {
+            return false;
+        }
+        let n0 = self.normal([a, b, c]);
+        let n1 = self.normal([b, a, d]);
+        let m0 = self.normal([c, d, b]);
+        let m1 = self.normal([d, c, a]);
+        let ok = |x: V3, y: V3| {
+            let (nx, ny) = (x.norm(), y.norm());
+            nx > 1e-30 && ny > 1e-30 && x.dot(&y) > 0.9 * nx * ny
+        };
+        // Nearly flat, and the new triangles agree with the old ones.
+        if !ok(n0, n1) || !ok(m0, n0) || !ok(m1, n0) || !ok(m0, n1) || !ok(m1, n1) {
+            return false;
+        }
+        self.tris[f0] = [c, d, b];
+        self.tris[f1] = [d, c, a];
+        // f0 lost a, gained d; f1 lost b, gained c.
+        self.vf[d as usize].push(f0 as u32);
+        self.vf[c as usize].push(f1 as u32);
+        self.vf[a as usize].retain(|&f| f as usize != f0);
+        self.vf[b as usize].retain(|&f| f as usize != f1);
+        valence[a as usize] -= 1;
+        valence[b as usize] -= 1;
+        valence[c as usize] += 1;
+        valence[d as usize] += 1;
+        true
+    }
+
+    fn edges(&self) -> Vec<(u32, u32)> {
+        let mut e: Vec<(u32, u32)> = Vec::new();
+        for (f, t) in self.tris.iter().enumerate() {
+            if !self.alive[f] {
+                continue;
+            }
+            for c in 0..3 {
+                let (x, y) = (t[c], t[(c + 1) % 3]);
+                if x < y {
+                    e.push((x, y));
+                }
+            }
+        }
+        e.sort_unstable();
+        e
+    }
+
+    fn finish(self) -> TriMesh {
+        let mut map = vec![u32::MAX; self.pos.len()];
+        let mut out = TriMesh::default();
+        for (f, t) in self.tris.iter().enumerate() {
+            if !self.alive[f] {
+                continue;
+            }
+            let mut nt = [0u32; 3];
+            for (c, &v) in t.iter().enumerate() {
+                if map[v as usize] == u32::MAX {
+                    map[v as usize] = out.positions.len() as u32;
+                    out.positions.push(self.pos[v as usize]);
+                }
+                nt[c] = map[v as usize];
+            }
+            out.triangles.push(nt);
+        }
+        out
+    }
+}
+
+/// Collapses short edges, flips edges toward valence 6, and relaxes vertices on the zero set.
+fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, rounds: usize) {
+    for _ in 0..rounds {
+        let mut ed = Editable::new(mesh);
+        // Collapse edges shorter than 0.45 h, shortest first.
+        let mut cand: Vec<(f64, u32, u32)> = ed
+            .edges()
+            .into_iter()
+            .map(|(a, b)| ((ed.pos[a as usize] - ed.pos[b as usize]).norm(), a, b))
+            .filter(|e| e.0 < 0.45 * h)
+            .collect();
+        cand.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+        let mut touched = vec![false; ed.pos.len()];
+        for (_, a, b) in cand {
+            if touched[a as usize] || touched[b as usize] {
+                continue;
+            }
+            let p = nalgebra::center(&ed.pos[a as usize], &ed.pos[b as usize]);
+            if ed.try_collapse(a, b, p, 1.3 * h) {
+                touched[a as usize] = true;
+                touched[b as usize] = true;
+            }
+        }
+        // Flips.
+        let mut valence = vec![0i32; ed.pos.len()];
+        for (a, b) in ed.edges() {
+            valence[a as usize] += 1;
+            valence[b as usize] += 1;
+        }
+        for (a, b) in ed.edges() {
+            ed.try_flip(a, b, &mut valence);
+        }
+        *mesh = ed.finish();
+        relax(mesh, sdf, h, 2);
+    }
+    relax(mesh, sdf, h, 2);
+}
+
+/// Tangential Laplacian smoothing followed by projection onto the zero set.
+pub(crate) fn relax(mesh: &mut TriMesh, sdf: &Sdf, h: f64, iterations: usize) {
+    let n = mesh.positions.len();
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for t in &mesh.triangles {
+        for c in 0..3 {
+            let (a, b) = (t[c], t[(c + 1) % 3]);
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+    }
+    for a in &mut adj {
+        a.sort_unstable();
+        a.dedup();
+    }
+    for _ in 0..iterations {
+        let normals = vertex_normals(&mesh.positions, &mesh.triangles);
+        let pos = &mesh.positions;
+        let new: Vec<P3> = (0..n)
+            .into_par_iter()
+            .map(|v| {
+                let p = pos[v];
+                if adj[v].is_empty() {
+                    return p;
+                }
+                let c = adj[v].iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
+                    / adj[v].len() as f64;
+                let d = c - p.coords;
+                let nv = normals[v];
+                let t = d - nv * d.dot(&nv);
+                let q = p + t * 0.5;
+                sdf.project(&q, 0.0, h * 0.05, 2, h * 0.5)
+            })
+            .collect();
+        mesh.positions = new;
+    }
+}
+
+/// Area-weighted unit vertex normals.
+pub(crate) fn vertex_normals(pos: &[P3], tris: &[[u32; 3]]) -> Vec<V3> {
+    let mut n = vec![V3::zeros(); pos.len()];
+    for t in tris {
+        let [a, b, c] = t.map(|i| pos[i as usize]);
+        let fn_ = (b - a).cross(&(c - a));
+        for &v in t {
+            n[v as usize] += fn_;
+        }
+    }
+    for x in &mut n {
+        let l = x.norm();
+        if l > 0.0 {
+            *x /= l;
+        }
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edge_counts(m: &TriMesh) -> HashMap<(u32, u32), (u32, u32)> {
+        let mut e: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
+        for t in &m.triangles {
+            for c in 0..3 {
+                let (a, b) = (t[c], t[(c + 1) % 3]);
+                let entry = e.entry((a.min(b), a.max(b))).or_default();
+                if a < b {
+                    entry.0 += 1;
+                } else {
+                    entry.1 += 1;
+                }
+            }
+        }
+        e
+    }
+
+    fn volume(m: &TriMesh) -> f64 {
+        m.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| m.positions[i as usize].coords);
+                a.dot(&b.cross(&c))
+            })
+            .sum::<f64>()
+            / 6.0
+    }
+
+    #[test]
+    fn sphere_becomes_a_closed_oriented_surface_with_the_right_volume() {
+        let s = Sdf::sphere(P3::origin(), 1.0);
+        let m = polygonize(&s, &s.bounds(), &PolygonizeOptions { h: 0.1, rounds: 2 });
+        for (_, (f, b)) in edge_counts(&m) {
+            assert_eq!((f, b), (1, 1), "every edge once in each direction");
+        }
+        let v = volume(&m);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI;
+        assert!((v - exact).abs() < 0.02 * exact, "volume {v} vs {exact}");
+        for p in &m.positions {
+            assert!((p.coords.norm() - 1.0).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn torus_like_ring_keeps_its_hole() {
+        let pts: Vec<P3> = (0..=16)
+            .map(|i| {
+                let a = i as f64 / 16.0 * std::f64::consts::TAU;
+                P3::new(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        let ring = Sdf::chain(&pts, &[0.3; 17], 0.0);
+        let m = polygonize(&ring, &ring.bounds(), &PolygonizeOptions { h: 0.08, rounds: 2 });
+        let e = edge_counts(&m);
+        assert!(e.values().all(|&c| c == (1, 1)));
+        // Euler characteristic 0 for a torus.
+        let chi = m.positions.len() as i64 - e.len() as i64 + m.triangles.len() as i64;
+        assert_eq!(chi, 0);
+        assert!(volume(&m) > 0.0);
+    }
+}

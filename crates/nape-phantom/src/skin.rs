@@ -1,0 +1,71 @@
+//! The skin: a head-neck-shoulders bust.
+//!
+//! The skin is the smooth union of a soft-tissue *envelope* (head, face, neck, shoulders and
+//! upper torso) with every bone dilated by [`BONE_CLEARANCE`] and every muscle dilated by
+//! [`MUSCLE_CLEARANCE`], cut flat below the scapulae. The dilations guarantee the clearance
+//! where the envelope alone would be too tight (over the clavicles, the acromion, the
+//! mastoid, the chin), so the skin follows the subcutaneous bones like real skin does.
+
+use crate::layout::{Layout, MM, mm};
+use crate::sdf::{Aabb, P3, Sdf, V3};
+
+/// Soft tissue kept over every bone, in metres.
+pub(crate) const BONE_CLEARANCE: f64 = 6.0 * MM;
+/// Soft tissue kept over every muscle, in metres.
+pub(crate) const MUSCLE_CLEARANCE: f64 = 6.0 * MM;
+
+/// The soft-tissue envelope (without the bone and muscle clearances).
+pub(crate) fn envelope(lay: &Layout) -> Sdf {
+    let h = &lay.head;
+    let g = lay.var.neck_girth;
+    let ell = |c: (f64, f64, f64), r: (f64, f64, f64)| Sdf::ellipsoid(h.p(c.0, c.1, c.2), V3::new(h.l(r.0), h.l(r.1), h.l(r.2)));
+    let top = lay.landmarks.c1_top_z / MM + 20.0;
+    let bottom = -35.0;
+    let neck = Sdf::EllipticCylinder {
+        c: mm(0.0, -3.0, 0.5 * (top + bottom)),
+        axes: nalgebra::Matrix3::identity(),
+        rx: 59.0 * g * MM,
+        ry: 60.0 * g * MM,
+        hz: 0.5 * (top - bottom) * MM,
+        round: 30.0 * MM,
+    };
+    let torso = Sdf::EllipticCylinder {
+        c: mm(0.0, -15.0, -110.0),
+        axes: nalgebra::Matrix3::identity(),
+        rx: 150.0 * lay.var.shoulders * MM,
+        ry: 100.0 * MM,
+        hz: 110.0 * MM,
+        round: 45.0 * MM,
+    };
+    let mut items = vec![
+        ell((0.0, -19.5, 70.0), (82.0, 104.0, 91.0)),
+        ell((0.0, -78.0, -8.0), (58.0, 48.0, 50.0)),
+        Sdf::Cone { a: h.p(0.0, -118.0, 40.0), b: h.p(0.0, -134.0, 14.0), ra: h.l(9.0), rb: h.l(11.0) },
+        ell((0.0, -62.0, -52.0), (44.0, 40.0, 24.0)),
+        neck,
+        torso,
+    ];
+    for s in [1.0, -1.0] {
+        let a = lay.girdle(40.0, 5.0, -5.0);
+        let b = lay.girdle(165.0, 5.0, -22.0);
+        items.push(Sdf::Cone { a: P3::new(s * a.x, a.y, a.z), b: P3::new(s * b.x, b.y, b.z), ra: 50.0 * MM, rb: 45.0 * MM });
+    }
+    Sdf::union(30.0 * MM, items)
+}
+
+/// The full skin field: envelope, bone and muscle clearances, and the cut below.
+pub(crate) fn skin(lay: &Layout, envelope: &Sdf, bones: &[Sdf], muscles: &[Sdf]) -> Sdf {
+    let bone_terms: Vec<Sdf> = bones.iter().map(|b| b.clone().offset(BONE_CLEARANCE)).collect();
+    let muscle_terms: Vec<Sdf> = muscles.iter().map(|m| m.clone().offset(MUSCLE_CLEARANCE)).collect();
+    let all = Sdf::union(
+        6.0 * MM,
+        vec![envelope.clone(), Sdf::union(0.0, bone_terms), Sdf::union(0.0, muscle_terms)],
+    );
+    all.intersect(Sdf::HalfSpace { n: -V3::z(), d: -lay.landmarks.bust_bottom_z }, 15.0 * MM)
+}
+
+/// Bounds for polygonizing the skin.
+pub(crate) fn skin_bounds(skin: &Sdf, lay: &Layout) -> Aabb {
+    let b = skin.bounds();
+    Aabb { min: P3::new(b.min.x, b.min.y, lay.landmarks.bust_bottom_z - 0.01), max: b.max }
+}
