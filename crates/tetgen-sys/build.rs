@@ -14,12 +14,19 @@ fn main() {
 
     let include_dirs: Vec<PathBuf> = match std::env::var_os("TETGEN_INCLUDE_DIR") {
         Some(d) => vec![PathBuf::from(d)],
-        None => vec![PathBuf::from("/usr/include"), PathBuf::from("/usr/local/include")],
+        None => vec![
+            PathBuf::from("/usr/include"),
+            PathBuf::from("/usr/local/include"),
+        ],
     };
     let Some(include) = include_dirs.iter().find(|d| d.join("tetgen.h").is_file()) else {
         fail(&format!(
             "tetgen.h not found in {}",
-            include_dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+            include_dirs
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     };
 
@@ -29,15 +36,24 @@ fn main() {
     );
     let lib_dirs: Vec<PathBuf> = match std::env::var_os("TETGEN_LIB_DIR") {
         Some(d) => vec![PathBuf::from(d)],
-        None => [multiarch.as_str(), "/usr/lib", "/usr/local/lib", "/usr/lib64"]
-            .iter()
-            .map(PathBuf::from)
-            .collect(),
+        None => [
+            multiarch.as_str(),
+            "/usr/lib",
+            "/usr/local/lib",
+            "/usr/lib64",
+        ]
+        .iter()
+        .map(PathBuf::from)
+        .collect(),
     };
     let Some(lib) = lib_dirs.iter().find(|d| has_libtet(d)) else {
         fail(&format!(
             "libtet.so not found in {}",
-            lib_dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+            lib_dirs
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ));
     };
 

@@ -1,4 +1,5 @@
 //! Each cleaning operation on synthetic meshes with a known defect, and the `clean` pipeline.
+#![allow(clippy::unwrap_used)] // Tests fail loudly on purpose.
 
 mod common;
 
@@ -33,7 +34,11 @@ fn weld_respects_the_tolerance() {
         p.x += 1e-8 * (i % 3) as f64;
     }
     let mut exact = jittered.clone();
-    assert_eq!(weld_vertices(&mut exact, 0.0).vertices_merged, 16 - 8 * 0 - count_exact(&jittered));
+    assert_eq!(
+        weld_vertices(&mut exact, 0.0).vertices_merged,
+        count_exact(&jittered)
+    );
+    assert!(count_exact(&jittered) < 16);
     let mut tol = jittered.clone();
     assert_eq!(weld_vertices(&mut tol, 1e-6).vertices_merged, 16);
     let mut tight = jittered;
@@ -43,7 +48,10 @@ fn weld_respects_the_tolerance() {
 /// How many vertices of `m` are exact copies of an earlier one.
 fn count_exact(m: &SurfaceMesh) -> usize {
     let mut seen = std::collections::HashSet::new();
-    m.positions.iter().filter(|p| !seen.insert([p.x, p.y, p.z].map(f64::to_bits))).count()
+    m.positions
+        .iter()
+        .filter(|p| !seen.insert([p.x, p.y, p.z].map(f64::to_bits)))
+        .count()
 }
 
 #[test]
@@ -96,7 +104,16 @@ fn a_zero_area_triangle_is_flipped_away_without_opening_the_surface() {
             Point::new(0.0, 0.0, 1.0),
             Point::new(0.0, 0.0, -1.0),
         ],
-        [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]],
+        [
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ],
         "octa",
     );
     assert!(watertight(&o));
@@ -212,7 +229,10 @@ fn a_flipped_inner_shell_is_dropped() {
 fn components_are_kept_by_area() {
     let big = uv_sphere(Point::origin(), 1.0, 16, 24);
     let small = translated(cube(), Vector::new(3.0, 0.0, 0.0));
-    let tiny = translated(icosphere(Point::origin(), 0.05, 1), Vector::new(-3.0, 0.0, 0.0));
+    let tiny = translated(
+        icosphere(Point::origin(), 0.05, 1),
+        Vector::new(-3.0, 0.0, 0.0),
+    );
     let mut all = big.clone();
     all.append(&small);
     all.append(&tiny);
@@ -229,7 +249,10 @@ fn components_are_kept_by_area() {
     assert!((r.area_removed_m2 - tiny.area()).abs() < 1e-12);
 
     let mut m = all;
-    assert_eq!(keep_components(&mut m, KeepComponents::All).faces_removed, 0);
+    assert_eq!(
+        keep_components(&mut m, KeepComponents::All).faces_removed,
+        0
+    );
 }
 
 #[test]
@@ -244,11 +267,26 @@ fn small_holes_are_filled_and_large_ones_left() {
     assert_eq!(boundary_loops(&EdgeMap::new(&m)).len(), 2);
 
     let mut small_only = m.clone();
-    let r = fill_holes(&mut small_only, &HoleFilling { max_edges: 8, max_perimeter_m: None });
-    assert_eq!((r.holes_found, r.holes_filled, r.holes_too_large), (2, 1, 1));
+    let r = fill_holes(
+        &mut small_only,
+        &HoleFilling {
+            max_edges: 8,
+            max_perimeter_m: None,
+        },
+    );
+    assert_eq!(
+        (r.holes_found, r.holes_filled, r.holes_too_large),
+        (2, 1, 1)
+    );
     assert_eq!(r.triangles_added, 2);
 
-    let r = fill_holes(&mut m, &HoleFilling { max_edges: 64, max_perimeter_m: None });
+    let r = fill_holes(
+        &mut m,
+        &HoleFilling {
+            max_edges: 64,
+            max_perimeter_m: None,
+        },
+    );
     assert_eq!(r.holes_filled, 2);
     assert_eq!(r.triangles_added, 2 + 22);
     let q = assess(&m);
@@ -259,7 +297,13 @@ fn small_holes_are_filled_and_large_ones_left() {
     let mut by_perimeter = cube();
     by_perimeter.faces.remove(0);
     by_perimeter.face_groups.remove(0);
-    let r = fill_holes(&mut by_perimeter, &HoleFilling { max_edges: 64, max_perimeter_m: Some(3.9) });
+    let r = fill_holes(
+        &mut by_perimeter,
+        &HoleFilling {
+            max_edges: 64,
+            max_perimeter_m: Some(3.9),
+        },
+    );
     assert_eq!(r.holes_too_large, 1);
 }
 
@@ -280,13 +324,23 @@ fn a_large_hole_is_ear_clipped() {
     let loops = boundary_loops(&EdgeMap::new(&m));
     assert_eq!(loops.len(), 1);
     assert_eq!(loops[0].len(), 160);
-    let r = fill_holes(&mut m, &HoleFilling { max_edges: 200, max_perimeter_m: None });
+    let r = fill_holes(
+        &mut m,
+        &HoleFilling {
+            max_edges: 200,
+            max_perimeter_m: None,
+        },
+    );
     assert_eq!(r.holes_filled, 1);
     assert_eq!(r.triangles_added, 158);
     let q = assess(&m);
     assert!(q.is_watertight_solid(), "{q:?}");
     let hemisphere = 2.0 / 3.0 * PI;
-    assert!((q.volume_m3 - hemisphere).abs() < 0.01 * hemisphere, "{}", q.volume_m3);
+    assert!(
+        (q.volume_m3 - hemisphere).abs() < 0.01 * hemisphere,
+        "{}",
+        q.volume_m3
+    );
 }
 
 /// Volume of the part of a ball of radius `r` below the plane `z = h` (|h| ≤ r).
@@ -313,7 +367,11 @@ fn a_clipped_sphere_is_capped_with_the_analytic_volume() {
     assert_eq!(q.components, 1);
     assert_eq!(q.self_intersections, 0);
     let expected = ball_below(1.0, 0.4) * polyhedral;
-    assert!((q.volume_m3 - expected).abs() < 2e-3 * expected, "{} vs {expected}", q.volume_m3);
+    assert!(
+        (q.volume_m3 - expected).abs() < 2e-3 * expected,
+        "{} vs {expected}",
+        q.volume_m3
+    );
     assert!(q.bounds_max_m[2] <= 0.7 + 1e-12);
 }
 
@@ -322,7 +380,13 @@ fn clipping_a_torus_through_its_plane_caps_an_annulus() {
     let (big, small) = (1.0, 0.3);
     let mut m = torus(big, small, 96, 48);
     let full = m.signed_volume();
-    let r = clip(&mut m, &ClipRegion::HalfSpaces(vec![HalfSpace { point_m: [0.0, 0.0, 0.05], normal: [0.0, 0.0, 1.0] }]));
+    let r = clip(
+        &mut m,
+        &ClipRegion::HalfSpaces(vec![HalfSpace {
+            point_m: [0.0, 0.0, 0.05],
+            normal: [0.0, 0.0, 1.0],
+        }]),
+    );
     assert_eq!(r.cap_loops, 2, "outer loop and its hole");
     let q = assess(&m);
     assert!(q.is_watertight_solid(), "{q:?}");
@@ -331,18 +395,31 @@ fn clipping_a_torus_through_its_plane_caps_an_annulus() {
     let segment = small * small * (h / small).asin() + h * (small * small - h * h).sqrt();
     let expected = (PI * small * small / 2.0 + segment) * 2.0 * PI * big;
     let ratio = full / (2.0 * PI * PI * big * small * small);
-    assert!((q.volume_m3 - expected * ratio).abs() < 5e-3 * expected, "{} vs {expected}", q.volume_m3);
+    assert!(
+        (q.volume_m3 - expected * ratio).abs() < 5e-3 * expected,
+        "{} vs {expected}",
+        q.volume_m3
+    );
 }
 
 #[test]
 fn clipping_to_a_box_keeps_quads_inside_and_stays_closed() {
     let mut m = uv_sphere(Point::origin(), 1.0, 24, 32);
-    let r = clip(&mut m, &ClipRegion::Box { min_m: [-0.6, -2.0, -0.5], max_m: [0.6, 2.0, 2.0] });
+    let r = clip(
+        &mut m,
+        &ClipRegion::Box {
+            min_m: [-0.6, -2.0, -0.5],
+            max_m: [0.6, 2.0, 2.0],
+        },
+    );
     assert_eq!(r.planes, 6);
     assert!(r.cap_loops >= 3);
     let q = assess(&m);
     assert!(q.is_watertight_solid(), "{q:?}");
-    assert!(m.faces.iter().any(|f| f.len() == 4), "untouched quads stay quads");
+    assert!(
+        m.faces.iter().any(|f| f.len() == 4),
+        "untouched quads stay quads"
+    );
     assert!(q.bounds_min_m[0] >= -0.6 - 1e-12 && q.bounds_max_m[0] <= 0.6 + 1e-12);
     assert!(q.bounds_min_m[2] >= -0.5 - 1e-12);
 }
@@ -352,7 +429,13 @@ fn a_decimated_sphere_stays_closed() {
     let sphere = icosphere(Point::origin(), 0.05, 4);
     assert_eq!(sphere.face_count(), 5120);
     let mut m = sphere.clone();
-    let r = decimate(&mut m, &DecimateTarget { max_faces: Some(500), max_error_m: None });
+    let r = decimate(
+        &mut m,
+        &DecimateTarget {
+            max_faces: Some(500),
+            max_error_m: None,
+        },
+    );
     assert!(r.triangles_after <= 500 && r.triangles_after > 300, "{r:?}");
     assert!(r.closed && r.manifold, "{r:?}");
     let q = assess(&m);
@@ -362,15 +445,27 @@ fn a_decimated_sphere_stays_closed() {
     assert!(m.positions.iter().all(|p| sphere.positions.contains(p)));
 
     let mut bounded = sphere.clone();
-    let r = decimate(&mut bounded, &DecimateTarget { max_faces: None, max_error_m: Some(1e-4) });
-    assert!(r.error_m <= 1e-4 && r.triangles_after < 5120, "{r:?}");
+    let r = decimate(
+        &mut bounded,
+        &DecimateTarget {
+            max_faces: None,
+            max_error_m: Some(1e-3),
+        },
+    );
+    assert!(
+        r.error_m <= 1e-3 && r.triangles_after < 2000 && r.closed,
+        "{r:?}"
+    );
 }
 
 #[test]
 fn self_intersections_are_counted() {
     let sphere = uv_sphere(Point::origin(), 1.0, 24, 32);
     assert_eq!(count_self_intersections(&sphere), 0);
-    assert_eq!(count_self_intersections(&icosphere(Point::origin(), 1.0, 3)), 0);
+    assert_eq!(
+        count_self_intersections(&icosphere(Point::origin(), 1.0, 3)),
+        0
+    );
 
     let mut two = cube();
     two.append(&translated(cube(), Vector::new(0.5, 0.5, 0.5)));
@@ -394,7 +489,10 @@ fn clean_repairs_a_dirty_cube() {
     m.faces[2].reverse();
     let dup = m.faces[3].clone();
     m.push_face(&dup, 0);
-    m.append(&translated(icosphere(Point::origin(), 0.01, 0), Vector::new(5.0, 0.0, 0.0)));
+    m.append(&translated(
+        icosphere(Point::origin(), 0.01, 0),
+        Vector::new(5.0, 0.0, 0.0),
+    ));
     m.append(&reversed(icosphere(Point::new(0.5, 0.5, 0.5), 0.2, 1)));
     let (out, ops) = clean(&m, &CleanProfile::default()).unwrap();
     let q = assess(&out);
@@ -405,7 +503,15 @@ fn clean_repairs_a_dirty_cube() {
     let names: Vec<&str> = ops.iter().map(OperationReport::name).collect();
     assert_eq!(
         names,
-        ["weld", "drop_degenerate", "repair_non_manifold", "orient", "drop_inner_shells", "keep_components", "fill_holes"]
+        [
+            "weld",
+            "drop_degenerate",
+            "repair_non_manifold",
+            "orient",
+            "drop_inner_shells",
+            "keep_components",
+            "fill_holes"
+        ]
     );
     let json = serde_json::to_value(&ops).unwrap();
     assert_eq!(json[0]["operation"], "weld");
@@ -418,8 +524,14 @@ fn clean_repairs_a_dirty_cube() {
 #[test]
 fn clean_with_clip_and_decimation_stays_watertight() {
     let profile = CleanProfile {
-        clip: Some(ClipRegion::Box { min_m: [-1.0, -1.0, -0.3], max_m: [1.0, 1.0, 0.6] }),
-        decimate: Some(DecimateTarget { max_faces: Some(800), max_error_m: None }),
+        clip: Some(ClipRegion::Box {
+            min_m: [-1.0, -1.0, -0.3],
+            max_m: [1.0, 1.0, 0.6],
+        }),
+        decimate: Some(DecimateTarget {
+            max_faces: Some(800),
+            max_error_m: None,
+        }),
         ..CleanProfile::default()
     };
     let (out, ops) = clean(&uv_sphere(Point::origin(), 1.0, 48, 64), &profile).unwrap();
@@ -434,29 +546,62 @@ fn clean_with_clip_and_decimation_stays_watertight() {
 #[test]
 fn clean_reports_impossible_cases() {
     let far = CleanProfile {
-        clip: Some(ClipRegion::Box { min_m: [10.0, 10.0, 10.0], max_m: [11.0, 11.0, 11.0] }),
+        clip: Some(ClipRegion::Box {
+            min_m: [10.0, 10.0, 10.0],
+            max_m: [11.0, 11.0, 11.0],
+        }),
         ..CleanProfile::default()
     };
     let err = clean(&cube(), &far).unwrap_err();
-    assert!(matches!(err, CleanError::NothingLeft { operation: "clip", .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            CleanError::NothingLeft {
+                operation: "clip",
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("clip region"));
 
-    let bad = CleanProfile { weld_tolerance_m: -1.0, ..CleanProfile::default() };
+    let bad = CleanProfile {
+        weld_tolerance_m: -1.0,
+        ..CleanProfile::default()
+    };
     assert!(matches!(
         clean(&cube(), &bad),
-        Err(CleanError::InvalidProfile { field: "weld_tolerance_m", .. })
+        Err(CleanError::InvalidProfile {
+            field: "weld_tolerance_m",
+            ..
+        })
     ));
     let bad = CleanProfile {
         decimate: Some(DecimateTarget::default()),
         ..CleanProfile::default()
     };
-    assert!(matches!(clean(&cube(), &bad), Err(CleanError::InvalidProfile { field: "decimate", .. })));
+    assert!(matches!(
+        clean(&cube(), &bad),
+        Err(CleanError::InvalidProfile {
+            field: "decimate",
+            ..
+        })
+    ));
     let bad = CleanProfile {
-        clip: Some(ClipRegion::HalfSpaces(vec![HalfSpace { point_m: [0.0; 3], normal: [0.0; 3] }])),
+        clip: Some(ClipRegion::HalfSpaces(vec![HalfSpace {
+            point_m: [0.0; 3],
+            normal: [0.0; 3],
+        }])),
         ..CleanProfile::default()
     };
-    assert!(matches!(clean(&cube(), &bad), Err(CleanError::InvalidProfile { field: "clip", .. })));
-    assert!(matches!(clean(&SurfaceMesh::new(), &CleanProfile::default()), Err(CleanError::InvalidMesh(_))));
+    assert!(matches!(
+        clean(&cube(), &bad),
+        Err(CleanError::InvalidProfile { field: "clip", .. })
+    ));
+    assert!(matches!(
+        clean(&SurfaceMesh::new(), &CleanProfile::default()),
+        Err(CleanError::InvalidMesh(_))
+    ));
 }
 
 #[test]
@@ -491,4 +636,64 @@ fn components_of_a_merged_body_are_counted() {
     let c = face_components(&m, &EdgeMap::new(&m));
     assert_eq!(c.count, 2);
     assert_eq!(c.faces()[1], (6..12).collect::<Vec<u32>>());
+}
+
+#[test]
+fn filled_holes_and_caps_take_the_group_of_their_surroundings() {
+    let mut m = cube();
+    let side = m.group_index("side");
+    for g in &mut m.face_groups[1..] {
+        *g = side;
+    }
+    m.faces.remove(0);
+    m.face_groups.remove(0);
+    fill_holes(&mut m, &HoleFilling::default());
+    assert_eq!(m.face_count(), 7);
+    assert!(m.face_groups.iter().all(|&g| g == side));
+
+    let mut s = uv_sphere(Point::origin(), 1.0, 12, 16);
+    let top = s.group_index("top");
+    for (f, g) in s.faces.iter().zip(s.face_groups.iter_mut()) {
+        if f.iter().all(|&v| s.positions[v as usize].z > 0.0) {
+            *g = top;
+        }
+    }
+    let r = clip(
+        &mut s,
+        &ClipRegion::HalfSpaces(vec![HalfSpace {
+            point_m: [0.0, 0.0, 0.2],
+            normal: [0.0, 0.0, 1.0],
+        }]),
+    );
+    assert!(r.cap_triangles > 0);
+    let caps = &s.face_groups[s.face_groups.len() - r.cap_triangles..];
+    assert!(
+        caps.iter().all(|&g| g == top),
+        "the cut runs through the top group"
+    );
+}
+
+#[test]
+fn a_moebius_strip_reports_its_conflicting_edge() {
+    let n = 24;
+    let mut m = SurfaceMesh::new();
+    let g = m.group_index("strip");
+    for i in 0..n {
+        let u = 2.0 * PI * i as f64 / n as f64;
+        for s in [-0.2, 0.2] {
+            let (r, z) = (1.0 + s * (u / 2.0).cos(), s * (u / 2.0).sin());
+            m.positions.push(Point::new(r * u.cos(), r * u.sin(), z));
+        }
+    }
+    let v = |i: usize, s: usize| (2 * (i % n) + s) as u32;
+    for i in 0..n - 1 {
+        m.push_face(&[v(i, 0), v(i + 1, 0), v(i + 1, 1), v(i, 1)], g);
+    }
+    // The twist: the last quad joins side 0 to side 1.
+    m.push_face(&[v(n - 1, 0), v(0, 1), v(0, 0), v(n - 1, 1)], g);
+    let q = assess(&m);
+    assert!(q.manifold && !q.closed);
+    let r = orient_faces(&mut m);
+    assert_eq!(r.conflicting_edges, 1);
+    assert!(!assess(&m).consistently_oriented);
 }

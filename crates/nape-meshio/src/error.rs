@@ -67,7 +67,11 @@ fn list_available(available: &[String]) -> String {
     match available.len() {
         0 => "the file has no groups".to_string(),
         n if n <= SHOWN => format!("the file has: {}", available.join(", ")),
-        n => format!("the file has: {}, and {} more", available[..SHOWN].join(", "), n - SHOWN),
+        n => format!(
+            "the file has: {}, and {} more",
+            available[..SHOWN].join(", "),
+            n - SHOWN
+        ),
     }
 }
 

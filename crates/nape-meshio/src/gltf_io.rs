@@ -14,6 +14,9 @@ use nape_mesh::{Point, SurfaceMesh};
 use crate::MeshError;
 use crate::text::Source;
 
+/// How many times over its buffers' vertices a file may instance meshes.
+const AMPLIFICATION: usize = 64;
+
 /// A loaded document: the JSON tree and each buffer's bytes.
 struct Loaded {
     doc: Document,
@@ -46,7 +49,9 @@ fn split_glb<'b>(bytes: &'b [u8], src: &Source) -> Result<(&'b [u8], Option<&'b 
         )));
     }
     if declared < 20 {
-        return Err(src.whole(format!("the GLB header declares an impossible length of {declared} bytes")));
+        return Err(src.whole(format!(
+            "the GLB header declares an impossible length of {declared} bytes"
+        )));
     }
     let body = &bytes[..declared];
     let mut at = 12usize;
@@ -106,12 +111,32 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
         return Err(src.whole("the file is empty"));
     }
     let glb = bytes.starts_with(b"glTF");
-    let (json, blob) = if glb { split_glb(bytes, src)? } else { (bytes, None) };
+    let (json, blob) = if glb {
+        split_glb(bytes, src)?
+    } else {
+        (bytes, None)
+    };
     let root = gltf::json::Root::from_slice(json).map_err(|e| {
         let line = (!glb && e.line() > 0).then_some(e.line());
         let chunk = if glb { " in the GLB JSON chunk" } else { "" };
         src.error(line, format!("invalid glTF JSON{chunk}: {e}"))
     })?;
+    // The crate's validation indexes the POSITION accessor before checking that it exists.
+    for (mi, mesh) in root.meshes.iter().enumerate() {
+        for (pi, prim) in mesh.primitives.iter().enumerate() {
+            let positions = gltf::json::validation::Checked::Valid(Semantic::Positions);
+            if let Some(index) = prim.attributes.get(&positions)
+                && index.value() >= root.accessors.len()
+            {
+                return Err(src.whole(format!(
+                    "mesh {mi} primitive {pi}: POSITION names accessor {}, but the file has \
+                     only {} accessors",
+                    index.value(),
+                    root.accessors.len()
+                )));
+            }
+        }
+    }
     // Validate as the crate does, but tolerate missing POSITION `min`/`max` (required by the
     // specification, omitted by some exporters, and not needed here).
     let mut problems: Vec<String> = Vec::new();
@@ -127,9 +152,16 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
     }
     if !problems.is_empty() {
         let more = problems.len().saturating_sub(3);
-        let more = if more > 0 { format!(" (and {more} more)") } else { String::new() };
+        let more = if more > 0 {
+            format!(" (and {more} more)")
+        } else {
+            String::new()
+        };
         problems.truncate(3);
-        return Err(src.whole(format!("invalid glTF document: {}{more}", problems.join("; "))));
+        return Err(src.whole(format!(
+            "invalid glTF document: {}{more}",
+            problems.join("; ")
+        )));
     }
     let doc = Document::from_json_without_validation(root);
     let base = src.path.parent().unwrap_or(Path::new(""));
@@ -140,7 +172,9 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
         let data: Vec<u8> = match buffer.source() {
             gltf::buffer::Source::Bin => blob
                 .ok_or_else(|| {
-                    src.whole(format!("buffer {i} refers to the GLB binary chunk, but there is none"))
+                    src.whole(format!(
+                        "buffer {i} refers to the GLB binary chunk, but there is none"
+                    ))
                 })?
                 .to_vec(),
             gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
@@ -153,13 +187,15 @@ fn load(bytes: &[u8], src: &Source) -> Result<Loaded, MeshError> {
                     .0
             }
             gltf::buffer::Source::Uri(uri) => {
-                let relative = uri.strip_prefix("file://").or(uri.strip_prefix("file:")).unwrap_or(uri);
+                let relative = uri
+                    .strip_prefix("file://")
+                    .or(uri.strip_prefix("file:"))
+                    .unwrap_or(uri);
                 if relative.contains(':') && !relative.starts_with('/') {
                     return Err(src.whole(format!("buffer {i}: unsupported URI {uri:?}")));
                 }
-                let decoded = percent_decode(relative).ok_or_else(|| {
-                    src.whole(format!("buffer {i}: malformed URI {uri:?}"))
-                })?;
+                let decoded = percent_decode(relative)
+                    .ok_or_else(|| src.whole(format!("buffer {i}: malformed URI {uri:?}")))?;
                 let file: PathBuf = base.join(decoded);
                 read_prefix(&file, want).map_err(|e| {
                     src.whole(format!("buffer {i}: cannot read {}: {e}", file.display()))
@@ -210,7 +246,9 @@ fn accessor_view<'b>(
 ) -> Result<View<'b>, MeshError> {
     let i = acc.index();
     if acc.sparse().is_some() {
-        return Err(src.whole(format!("{what} accessor {i} is sparse, which nape does not read")));
+        return Err(src.whole(format!(
+            "{what} accessor {i} is sparse, which nape does not read"
+        )));
     }
     let view = acc
         .view()
@@ -223,11 +261,17 @@ fn accessor_view<'b>(
             view.index()
         )));
     }
-    let buffer = buffers
-        .get(view.buffer().index())
-        .ok_or_else(|| src.whole(format!("buffer view {} names a missing buffer", view.index())))?;
-    let view_end = view.offset().checked_add(view.length()).filter(|&e| e <= buffer.len()).ok_or_else(
-        || {
+    let buffer = buffers.get(view.buffer().index()).ok_or_else(|| {
+        src.whole(format!(
+            "buffer view {} names a missing buffer",
+            view.index()
+        ))
+    })?;
+    let view_end = view
+        .offset()
+        .checked_add(view.length())
+        .filter(|&e| e <= buffer.len())
+        .ok_or_else(|| {
             src.whole(format!(
                 "buffer view {} (bytes {}..+{}) lies outside buffer {} of {} bytes",
                 view.index(),
@@ -236,21 +280,26 @@ fn accessor_view<'b>(
                 view.buffer().index(),
                 buffer.len()
             ))
-        },
-    )?;
+        })?;
     let view_data = &buffer[view.offset()..view_end];
     let count = acc.count();
     if count == 0 {
-        return Ok(View { data: &[], stride, count });
+        return Ok(View {
+            data: &[],
+            stride,
+            count,
+        });
     }
     let needed = (count - 1)
         .checked_mul(stride)
         .and_then(|n| n.checked_add(elem))
         .and_then(|n| n.checked_add(acc.offset()));
     match needed {
-        Some(n) if n <= view_data.len() => {
-            Ok(View { data: &view_data[acc.offset()..n], stride, count })
-        }
+        Some(n) if n <= view_data.len() => Ok(View {
+            data: &view_data[acc.offset()..n],
+            stride,
+            count,
+        }),
         _ => Err(src.whole(format!(
             "{what} accessor {i} ({count} elements of {elem} bytes, stride {stride}, offset {}) \
              needs more than the {} bytes of buffer view {}",
@@ -262,7 +311,11 @@ fn accessor_view<'b>(
 }
 
 /// Reads a POSITION accessor (VEC3 of float).
-fn read_positions(acc: &Accessor, buffers: &[Vec<u8>], src: &Source) -> Result<Vec<[f32; 3]>, MeshError> {
+fn read_positions(
+    acc: &Accessor,
+    buffers: &[Vec<u8>],
+    src: &Source,
+) -> Result<Vec<[f32; 3]>, MeshError> {
     if acc.data_type() != DataType::F32 || acc.dimensions() != Dimensions::Vec3 {
         return Err(src.whole(format!(
             "POSITION accessor {} is {:?} of {:?}; nape reads VEC3 of FLOAT",
@@ -351,11 +404,25 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
             doc.nodes().filter(|n| !is_child[n.index()]).collect()
         }
     };
-    let mut out = Walked { mesh: SurfaceMesh::new(), names: Vec::new(), matched: false };
+    let mut out = Walked {
+        mesh: SurfaceMesh::new(),
+        names: Vec::new(),
+        matched: false,
+    };
     let mut visited = vec![false; doc.nodes().len()];
-    let mut stack: Vec<(gltf::Node, Matrix4<f64>)> =
-        roots.into_iter().rev().map(|n| (n, Matrix4::identity())).collect();
+    let mut stack: Vec<(gltf::Node, Matrix4<f64>)> = roots
+        .into_iter()
+        .rev()
+        .map(|n| (n, Matrix4::identity()))
+        .collect();
     let mut skipped_modes = 0usize;
+    // Nodes may reuse a mesh (instancing); cap the output so that a small file cannot ask for
+    // an unbounded number of vertices.
+    let buffered: usize = loaded.buffers.iter().map(Vec::len).sum();
+    let budget = (buffered / 12)
+        .max(1 << 16)
+        .saturating_mul(AMPLIFICATION)
+        .min(u32::MAX as usize);
     while let Some((node, parent)) = stack.pop() {
         let ni = node.index();
         if std::mem::replace(&mut visited[ni], true) {
@@ -377,7 +444,8 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
                 out.names.push(n.to_string());
             }
         }
-        let wanted = group.is_none_or(|g| g == name || node.name() == Some(g) || mesh.name() == Some(g));
+        let wanted =
+            group.is_none_or(|g| g == name || node.name() == Some(g) || mesh.name() == Some(g));
         if !wanted {
             continue;
         }
@@ -387,7 +455,10 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
         for prim in mesh.primitives() {
             let what = format!("mesh {} primitive {}", mesh.index(), prim.index());
             let mode = prim.mode();
-            if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
                 skipped_modes += 1;
                 continue;
             }
@@ -406,8 +477,11 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
                 )));
             }
             let base = out.mesh.positions.len();
-            if base + positions.len() > u32::MAX as usize {
-                return Err(src.whole("more than 4294967295 vertices"));
+            if base + positions.len() > budget {
+                return Err(src.whole(format!(
+                    "the node tree instances its meshes into more than {budget} vertices, over \
+                     {AMPLIFICATION} times what the file's buffers hold (a hostile node tree?)"
+                )));
             }
             for (k, p) in positions.iter().enumerate() {
                 let q = world.transform_point(&Point3::new(
@@ -436,11 +510,17 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
                             indices.len()
                         )));
                     }
-                    indices.chunks_exact(3).for_each(|t| push([t[0], t[1], t[2]]));
+                    indices
+                        .chunks_exact(3)
+                        .for_each(|t| push([t[0], t[1], t[2]]));
                 }
                 Mode::TriangleStrip => {
                     for (k, w) in indices.windows(3).enumerate() {
-                        let t = if k % 2 == 0 { [w[0], w[1], w[2]] } else { [w[1], w[0], w[2]] };
+                        let t = if k % 2 == 0 {
+                            [w[0], w[1], w[2]]
+                        } else {
+                            [w[1], w[0], w[2]]
+                        };
                         // Repeated indices stitch strips together; they are not triangles.
                         if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
                             push(t);
@@ -469,7 +549,11 @@ fn walk(loaded: &Loaded, group: Option<&str>, src: &Source) -> Result<Walked, Me
 }
 
 /// Reads a glTF or GLB file, keeping only the nodes whose node or mesh name is `group`.
-pub(crate) fn read(bytes: &[u8], src: &Source, group: Option<&str>) -> Result<SurfaceMesh, MeshError> {
+pub(crate) fn read(
+    bytes: &[u8],
+    src: &Source,
+    group: Option<&str>,
+) -> Result<SurfaceMesh, MeshError> {
     let loaded = load(bytes, src)?;
     let walked = walk(&loaded, group, src)?;
     match group {

@@ -99,14 +99,18 @@ pub enum MeshFormat {
 impl MeshFormat {
     /// The format named by a file's extension (case-insensitive).
     pub fn from_path(path: &Path) -> Result<Self, MeshError> {
-        let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
             Some("obj") => Ok(MeshFormat::Obj),
             Some("stl") => Ok(MeshFormat::Stl),
             Some("ply") => Ok(MeshFormat::Ply),
             Some("off") => Ok(MeshFormat::Off),
             Some("gltf" | "glb") => Ok(MeshFormat::Gltf),
-            _ => Err(MeshError::UnknownFormat { path: path.to_path_buf() }),
+            _ => Err(MeshError::UnknownFormat {
+                path: path.to_path_buf(),
+            }),
         }
     }
 
@@ -178,7 +182,9 @@ pub fn read_mesh_bytes(
     path_for_messages: &Path,
     opts: &ReadOptions,
 ) -> Result<SurfaceMesh, MeshError> {
-    let src = Source { path: path_for_messages };
+    let src = Source {
+        path: path_for_messages,
+    };
     let mut mesh = match format {
         MeshFormat::Gltf => gltf_io::read(bytes, &src, opts.group.as_deref())?,
         _ => {
@@ -193,24 +199,12 @@ pub fn read_mesh_bytes(
             }
         }
     };
-    to_metres(&mut mesh, opts.units);
-    mesh.check().map_err(|defect| MeshError::Defect { path: src.path_buf(), defect })?;
+    mesh.scale(opts.units.metres());
+    mesh.check().map_err(|defect| MeshError::Defect {
+        path: src.path_buf(),
+        defect,
+    })?;
     Ok(mesh)
-}
-
-/// Scales positions from `unit` to metres about the origin. Units that are a whole fraction
-/// of a metre (mm, cm, dm) divide by that whole number, which rounds correctly (1349.86 mm
-/// becomes 1.34986 m, not 1.3498599999999998 m as multiplying by 0.001 would give).
-fn to_metres(mesh: &mut SurfaceMesh, unit: LengthUnit) {
-    let factor = unit.metres();
-    let per_metre = 1.0 / factor;
-    if factor < 1.0 && per_metre == per_metre.round() {
-        for p in &mut mesh.positions {
-            p.coords /= per_metre;
-        }
-    } else {
-        mesh.scale(factor);
-    }
 }
 
 /// Reads a non-glTF file whole, in file units.
@@ -238,7 +232,10 @@ pub fn list_groups(path: &Path) -> Result<Vec<String>, MeshError> {
 
 /// Reads a whole file, naming it in the error.
 fn read_file(path: &Path) -> Result<Vec<u8>, MeshError> {
-    std::fs::read(path).map_err(|source| MeshError::Io { path: path.to_path_buf(), source })
+    std::fs::read(path).map_err(|source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Writes `mesh` as OBJ (positions in metres, exact round trip), atomically.
@@ -267,13 +264,19 @@ pub fn write_mesh(path: &Path, mesh: &SurfaceMesh) -> Result<(), MeshError> {
         MeshFormat::Obj => write_obj(path, mesh),
         MeshFormat::Ply => write_ply(path, mesh, PlyEncoding::BinaryLittleEndian),
         MeshFormat::Stl => write_stl(path, mesh),
-        format => Err(MeshError::UnsupportedWrite { path: path.to_path_buf(), format }),
+        format => Err(MeshError::UnsupportedWrite {
+            path: path.to_path_buf(),
+            format,
+        }),
     }
 }
 
 /// Refuses to write a mesh that breaks the [`SurfaceMesh`] invariants.
 fn check_for_writing(path: &Path, mesh: &SurfaceMesh) -> Result<(), MeshError> {
-    mesh.check().map_err(|defect| MeshError::Defect { path: path.to_path_buf(), defect })
+    mesh.check().map_err(|defect| MeshError::Defect {
+        path: path.to_path_buf(),
+        defect,
+    })
 }
 
 /// Writes a file through a temporary file in the same directory, renamed into place only
@@ -282,7 +285,10 @@ fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), MeshError> {
-    let io = |source| MeshError::Io { path: path.to_path_buf(), source };
+    let io = |source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

@@ -10,10 +10,42 @@ use crate::text::{self, Exact, Lines, Source};
 
 /// OBJ statements that carry nothing nape uses; they are skipped without comment.
 const IGNORED: &[&[u8]] = &[
-    b"vt", b"vn", b"vp", b"l", b"p", b"s", b"mg", b"usemtl", b"mtllib", b"usemap", b"maplib",
-    b"bevel", b"c_interp", b"d_interp", b"lod", b"shadow_obj", b"trace_obj", b"ctech", b"stech",
-    b"cstype", b"deg", b"bmat", b"step", b"curv", b"curv2", b"surf", b"parm", b"trim", b"hole",
-    b"scrv", b"sp", b"end", b"con", b"call", b"csh", b"res",
+    b"vt",
+    b"vn",
+    b"vp",
+    b"l",
+    b"p",
+    b"s",
+    b"mg",
+    b"usemtl",
+    b"mtllib",
+    b"usemap",
+    b"maplib",
+    b"bevel",
+    b"c_interp",
+    b"d_interp",
+    b"lod",
+    b"shadow_obj",
+    b"trace_obj",
+    b"ctech",
+    b"stech",
+    b"cstype",
+    b"deg",
+    b"bmat",
+    b"step",
+    b"curv",
+    b"curv2",
+    b"surf",
+    b"parm",
+    b"trim",
+    b"hole",
+    b"scrv",
+    b"sp",
+    b"end",
+    b"con",
+    b"call",
+    b"csh",
+    b"res",
 ];
 
 /// Reads an OBJ file's vertex positions (in file units), polygons and groups.
@@ -49,7 +81,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         if trimmed.is_empty() || trimmed[0] == b'#' {
             continue;
         }
-        let key_end = trimmed.iter().position(|b| b.is_ascii_whitespace()).unwrap_or(trimmed.len());
+        let key_end = trimmed
+            .iter()
+            .position(|b| b.is_ascii_whitespace())
+            .unwrap_or(trimmed.len());
         let (key, rest) = trimmed.split_at(key_end);
         match key {
             b"v" => {
@@ -57,7 +92,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
                 let mut toks = statement_tokens(rest);
                 for (axis, slot) in xyz.iter_mut().enumerate() {
                     let tok = toks.next().ok_or_else(|| {
-                        src.at(number, format!("vertex has {axis} coordinates; it needs x, y and z"))
+                        src.at(
+                            number,
+                            format!("vertex has {axis} coordinates; it needs x, y and z"),
+                        )
                     })?;
                     *slot = text::parse_coordinate(tok).map_err(|m| src.at(number, m))?;
                 }
@@ -104,7 +142,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
                 if corners.len() < 3 {
                     return Err(src.at(
                         number,
-                        format!("face has {} corners; a polygon needs at least 3", corners.len()),
+                        format!(
+                            "face has {} corners; a polygon needs at least 3",
+                            corners.len()
+                        ),
                     ));
                 }
                 let g = *group.get_or_insert_with(|| mesh.group_index(&group_name));
@@ -113,7 +154,11 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
             }
             b"g" | b"o" => {
                 let name = text::name_text(rest);
-                group_name = if name.is_empty() { src.default_group() } else { name };
+                group_name = if name.is_empty() {
+                    src.default_group()
+                } else {
+                    name
+                };
                 group = None;
             }
             _ if IGNORED.contains(&key) => {}
@@ -126,7 +171,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
             _ => {
                 return Err(src.at(
                     number,
-                    format!("not an OBJ statement: {} (binary or corrupted data?)", text::show(key)),
+                    format!(
+                        "not an OBJ statement: {} (binary or corrupted data?)",
+                        text::show(key)
+                    ),
                 ));
             }
         }
@@ -150,7 +198,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         let what = if mesh.positions.is_empty() {
             "no vertices and no faces".to_string()
         } else {
-            format!("no faces: the file defines {} vertices but no `f` statements", count)
+            format!(
+                "no faces: the file defines {} vertices but no `f` statements",
+                count
+            )
         };
         return Err(src.whole(format!("{what}{hint}")));
     }

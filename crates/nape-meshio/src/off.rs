@@ -46,16 +46,25 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
             if key.contains(&b'4') || key.contains(&b'n') {
                 return Err(src.at(
                     first_line,
-                    format!("{} is a 4-D or n-D OFF variant; only 3-D OFF is supported", text::show(key)),
+                    format!(
+                        "{} is a 4-D or n-D OFF variant; only 3-D OFF is supported",
+                        text::show(key)
+                    ),
                 ));
             }
             toks.remove(0);
-            if toks.first().is_some_and(|t| t.eq_ignore_ascii_case(b"BINARY")) {
+            if toks
+                .first()
+                .is_some_and(|t| t.eq_ignore_ascii_case(b"BINARY"))
+            {
                 return Err(src.at(first_line, "binary OFF is not supported; use ASCII OFF"));
             }
             if toks.is_empty() {
                 let Some((n, line)) = lines.next() else {
-                    return Err(src.at(first_line, "the file ends after the OFF header, before the counts"));
+                    return Err(src.at(
+                        first_line,
+                        "the file ends after the OFF header, before the counts",
+                    ));
                 };
                 counts_line = n;
                 toks = text::tokens(line).collect();
@@ -63,13 +72,19 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         } else if text::parse_integer(key, "").is_err() {
             return Err(src.at(
                 first_line,
-                format!("expected the OFF header (`OFF`, `COFF`, `NOFF`, ...), found {}", text::show(key)),
+                format!(
+                    "expected the OFF header (`OFF`, `COFF`, `NOFF`, ...), found {}",
+                    text::show(key)
+                ),
             ));
         }
     }
     let count = |i: usize, what: &str| -> Result<usize, MeshError> {
         let tok = toks.get(i).ok_or_else(|| {
-            src.at(counts_line, "expected the counts `vertices faces edges` after the header")
+            src.at(
+                counts_line,
+                "expected the counts `vertices faces edges` after the header",
+            )
         })?;
         let v = text::parse_integer(tok, what).map_err(|m| src.at(counts_line, m))?;
         usize::try_from(v).map_err(|_| src.at(counts_line, format!("{what} {v} is negative")))
@@ -77,7 +92,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     let vertex_count = count(0, "a vertex count")?;
     let face_count = count(1, "a face count")?;
     if vertex_count > u32::MAX as usize {
-        return Err(src.at(counts_line, format!("{vertex_count} vertices do not fit 32-bit indices")));
+        return Err(src.at(
+            counts_line,
+            format!("{vertex_count} vertices do not fit 32-bit indices"),
+        ));
     }
     // Allocate by what the file can hold (a vertex line needs at least 6 bytes), not by the
     // claimed counts.
@@ -117,14 +135,21 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         };
         let mut toks = text::tokens(line);
         let corners_tok = toks.next().unwrap_or_default();
-        let corners = text::parse_integer(corners_tok, "a corner count").map_err(|m| src.at(n, m))?;
+        let corners =
+            text::parse_integer(corners_tok, "a corner count").map_err(|m| src.at(n, m))?;
         if corners < 3 {
-            return Err(src.at(n, format!("face has {corners} corners; a polygon needs at least 3")));
+            return Err(src.at(
+                n,
+                format!("face has {corners} corners; a polygon needs at least 3"),
+            ));
         }
         let mut face = Polygon::new();
         for k in 0..corners {
             let tok = toks.next().ok_or_else(|| {
-                src.at(n, format!("face declares {corners} corners but lists only {k}"))
+                src.at(
+                    n,
+                    format!("face declares {corners} corners but lists only {k}"),
+                )
             })?;
             let v = text::parse_integer(tok, "a vertex index").map_err(|m| src.at(n, m))?;
             match u32::try_from(v) {

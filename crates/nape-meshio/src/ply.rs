@@ -161,7 +161,9 @@ impl PropertyAccess for PlyFace {
         self.set_list(name, v.into_iter().map(i64::from))
     }
     fn get_uint(&self, name: &str) -> Option<u32> {
-        (name == "group").then(|| self.group.and_then(|g| u32::try_from(g).ok())).flatten()
+        (name == "group")
+            .then(|| self.group.and_then(|g| u32::try_from(g).ok()))
+            .flatten()
     }
     fn get_list_uint(&self, name: &str) -> Option<&[u32]> {
         is_index_list(name).then_some(self.out_u32.as_slice())
@@ -223,19 +225,28 @@ fn type_name(t: &ScalarType) -> &'static str {
 
 /// The one-based line `number` of `bytes`, without its line ending.
 fn line_text(bytes: &[u8], number: usize) -> &[u8] {
-    crate::text::Lines::new(bytes).nth(number.saturating_sub(1)).map_or(&[], |(_, l)| l)
+    crate::text::Lines::new(bytes)
+        .nth(number.saturating_sub(1))
+        .map_or(&[], |(_, l)| l)
 }
 
 /// Why an ASCII element line could not be read: the first value that is not a number, or a
 /// count mismatch.
 fn ascii_line_problem(line: &[u8], def: &ElementDef) -> String {
     let values: Vec<&[u8]> = crate::text::tokens(line).collect();
-    if let Some(bad) = values.iter().find(|v| crate::text::parse_integer(v, "").is_err()
-        && std::str::from_utf8(v).ok().and_then(|t| t.parse::<f64>().ok()).is_none())
-    {
+    if let Some(bad) = values.iter().find(|v| {
+        crate::text::parse_integer(v, "").is_err()
+            && std::str::from_utf8(v)
+                .ok()
+                .and_then(|t| t.parse::<f64>().ok())
+                .is_none()
+    }) {
         return format!("expected a number, found {}", crate::text::show(bad));
     }
-    let scalars = def.properties.values().filter(|p| matches!(p.data_type, PropertyType::Scalar(_)));
+    let scalars = def
+        .properties
+        .values()
+        .filter(|p| matches!(p.data_type, PropertyType::Scalar(_)));
     format!(
         "{} does not match the {} properties the header declares for element `{}` ({} scalars)",
         crate::text::show(line),
@@ -255,19 +266,24 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         return Err(src.error(Some(1), "not a PLY file: it does not start with `ply`"));
     }
     let mut reader = Reader::new(Cursor::new(bytes));
-    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| {
-        let message = match e.line() {
-            Some(line) if e.to_string().contains("Couldn't parse line") => format!(
-                "cannot parse line {} (expected `format`, `element`, `property`, \
+    let header = Parser::<Skip>::new()
+        .read_header(&mut reader)
+        .map_err(|e| {
+            let message = match e.line() {
+                Some(line) if e.to_string().contains("Couldn't parse line") => format!(
+                    "cannot parse line {} (expected `format`, `element`, `property`, \
                  `comment`, `obj_info` or `end_header`)",
-                crate::text::show(line_text(bytes, line))
-            ),
-            _ => crate_message(&e),
-        };
-        src.error(e.line(), format!("invalid PLY header: {message}"))
-    })?;
+                    crate::text::show(line_text(bytes, line))
+                ),
+                _ => crate_message(&e),
+            };
+            src.error(e.line(), format!("invalid PLY header: {message}"))
+        })?;
     let header_end = reader.get_ref().position() as usize;
-    let header_lines = bytes[..header_end.min(bytes.len())].iter().filter(|&&b| b == b'\n').count();
+    let header_lines = bytes[..header_end.min(bytes.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count();
     let remaining = bytes.len().saturating_sub(header_end) as u64;
     let binary = header.encoding != Encoding::Ascii;
 
@@ -337,7 +353,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         )));
     }
     if vertex.count > u32::MAX as usize {
-        return Err(src.whole(format!("{} vertices do not fit 32-bit indices", vertex.count)));
+        return Err(src.whole(format!(
+            "{} vertices do not fit 32-bit indices",
+            vertex.count
+        )));
     }
     if face.count == 0 {
         return Err(src.whole(format!(
@@ -401,7 +420,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
         if v.p.iter().any(|c| !c.is_finite()) {
             return Err(src.error(
                 at(vertex_line, k),
-                format!("vertex {k} has a non-finite coordinate ({}, {}, {})", v.p[0], v.p[1], v.p[2]),
+                format!(
+                    "vertex {k} has a non-finite coordinate ({}, {}, {})",
+                    v.p[0], v.p[1], v.p[2]
+                ),
             ));
         }
         mesh.positions.push(Point::new(v.p[0], v.p[1], v.p[2]));
@@ -418,12 +440,18 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     let n = mesh.positions.len();
     for (k, f) in faces.into_iter().enumerate() {
         if let Some(v) = f.bad_index {
-            return Err(src.error(at(face_line, k), format!("face {k} has an invalid vertex index {v}")));
+            return Err(src.error(
+                at(face_line, k),
+                format!("face {k} has an invalid vertex index {v}"),
+            ));
         }
         if f.corners.len() < 3 {
             return Err(src.error(
                 at(face_line, k),
-                format!("face {k} has {} corners; a polygon needs at least 3", f.corners.len()),
+                format!(
+                    "face {k} has {} corners; a polygon needs at least 3",
+                    f.corners.len()
+                ),
             ));
         }
         if let Some(&i) = f.corners.iter().find(|&&i| i as usize >= n) {
@@ -438,7 +466,10 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
                 _ => {
                     return Err(src.error(
                         at(face_line, k),
-                        format!("face {k} is in group {g}, but the header names {} groups", names.len()),
+                        format!(
+                            "face {k} is in group {g}, but the header names {} groups",
+                            names.len()
+                        ),
                     ));
                 }
             },
@@ -450,7 +481,9 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
     // Drop groups no face uses (a table without a per-face property names only group 0).
     if mesh.groups.len() > 1 {
         let mut used = vec![false; mesh.groups.len()];
-        mesh.face_groups.iter().for_each(|&g| used[g as usize] = true);
+        mesh.face_groups
+            .iter()
+            .for_each(|&g| used[g as usize] = true);
         if used.iter().any(|u| !u) {
             let mut map = vec![0u32; used.len()];
             let mut kept = Vec::new();
@@ -461,7 +494,9 @@ pub(crate) fn read(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError>
                 }
             }
             mesh.groups = kept;
-            mesh.face_groups.iter_mut().for_each(|g| *g = map[*g as usize]);
+            mesh.face_groups
+                .iter_mut()
+                .for_each(|g| *g = map[*g as usize]);
         }
     }
     Ok(mesh)
@@ -483,7 +518,10 @@ fn group_table(header: &Header) -> Option<Vec<String>> {
         return None;
     }
     entries.sort_by_key(|e| e.0);
-    let contiguous = entries.iter().enumerate().all(|(i, e)| e.0 == i && !e.1.is_empty());
+    let contiguous = entries
+        .iter()
+        .enumerate()
+        .all(|(i, e)| e.0 == i && !e.1.is_empty());
     contiguous.then(|| entries.into_iter().map(|e| e.1).collect())
 }
 
@@ -501,7 +539,9 @@ pub(crate) fn write(
         PlyEncoding::BinaryLittleEndian => Encoding::BinaryLittleEndian,
         PlyEncoding::BinaryBigEndian => Encoding::BinaryBigEndian,
     };
-    header.comments.push("written by nape; units: metres".to_string());
+    header
+        .comments
+        .push("written by nape; units: metres".to_string());
     for (i, &g) in order.iter().enumerate() {
         let name = crate::text::sanitize_name(&mesh.groups[g as usize]);
         header.comments.push(format!("{GROUP_COMMENT}{i} {name}"));
@@ -520,7 +560,11 @@ pub(crate) fn write(
         ScalarType::UInt
     };
     let signed = mesh.vertex_count() <= i32::MAX as usize;
-    let index_type = if signed { ScalarType::Int } else { ScalarType::UInt };
+    let index_type = if signed {
+        ScalarType::Int
+    } else {
+        ScalarType::UInt
+    };
     let mut face = ElementDef::new("face".to_string());
     face.count = mesh.face_count();
     face.properties.add(PropertyDef::new(
@@ -529,11 +573,16 @@ pub(crate) fn write(
     ));
     let with_groups = order.len() > 1;
     if with_groups {
-        face.properties
-            .add(PropertyDef::new("group".to_string(), PropertyType::Scalar(ScalarType::UInt)));
+        face.properties.add(PropertyDef::new(
+            "group".to_string(),
+            PropertyType::Scalar(ScalarType::UInt),
+        ));
     }
-    let vertices: Vec<PlyVertex> =
-        mesh.positions.iter().map(|p| PlyVertex { p: [p.x, p.y, p.z] }).collect();
+    let vertices: Vec<PlyVertex> = mesh
+        .positions
+        .iter()
+        .map(|p| PlyVertex { p: [p.x, p.y, p.z] })
+        .collect();
     let faces: Vec<PlyFace> = mesh
         .faces
         .iter()
@@ -541,13 +590,20 @@ pub(crate) fn write(
         .map(|(f, &g)| PlyFace {
             group: with_groups.then(|| i64::from(remap[g as usize])),
             out_u32: if signed { Vec::new() } else { f.to_vec() },
-            out_i32: if signed { f.iter().map(|&i| i as i32).collect() } else { Vec::new() },
+            out_i32: if signed {
+                f.iter().map(|&i| i as i32).collect()
+            } else {
+                Vec::new()
+            },
             ..PlyFace::default()
         })
         .collect();
+    header.elements.add(vertex.clone());
+    header.elements.add(face.clone());
     ply_rs_bw::writer::Writer::<Skip>::new().write_header(out, &header)?;
     ply_rs_bw::writer::Writer::<PlyVertex>::new()
         .write_payload_of_element(out, &vertices, &vertex, &header)?;
-    ply_rs_bw::writer::Writer::<PlyFace>::new().write_payload_of_element(out, &faces, &face, &header)?;
+    ply_rs_bw::writer::Writer::<PlyFace>::new()
+        .write_payload_of_element(out, &faces, &face, &header)?;
     Ok(())
 }

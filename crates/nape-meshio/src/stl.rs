@@ -21,7 +21,9 @@ struct Welder {
 
 impl Welder {
     fn new() -> Self {
-        Welder { index: HashMap::new() }
+        Welder {
+            index: HashMap::new(),
+        }
     }
 
     /// The index of `p` in `mesh.positions`, appending it if it is new.
@@ -150,7 +152,10 @@ fn read_ascii(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError> {
         let Some(key) = toks.next() else { continue };
         let is = |word: &str| key.eq_ignore_ascii_case(word.as_bytes());
         let unexpected = |expected: &str| {
-            src.at(number, format!("expected {expected}, found {}", text::show(key)))
+            src.at(
+                number,
+                format!("expected {expected}, found {}", text::show(key)),
+            )
         };
         match state {
             State::Outside => {
@@ -159,7 +164,11 @@ fn read_ascii(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError> {
                 }
                 let rest = text::trim(line).get(5..).unwrap_or_default();
                 let name = text::name_text(rest);
-                let name = if name.is_empty() { src.default_group() } else { name };
+                let name = if name.is_empty() {
+                    src.default_group()
+                } else {
+                    name
+                };
                 group = mesh.group_index(&name);
                 state = State::InSolid;
             }
@@ -199,10 +208,7 @@ fn read_ascii(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError> {
                     if corners.len() < 3 {
                         return Err(src.at(
                             number,
-                            format!(
-                                "facet has {} vertices; it needs at least 3",
-                                corners.len()
-                            ),
+                            format!("facet has {} vertices; it needs at least 3", corners.len()),
                         ));
                     }
                     mesh.faces.push(corners.clone());
@@ -229,7 +235,9 @@ fn read_ascii(bytes: &[u8], src: &Source) -> Result<SurfaceMesh, MeshError> {
         )),
         _ => Err(src.at(
             last_line,
-            format!("the file ends inside the facet that starts at line {facet_line} (truncated file?)"),
+            format!(
+                "the file ends inside the facet that starts at line {facet_line} (truncated file?)"
+            ),
         )),
     }
 }

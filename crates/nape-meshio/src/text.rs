@@ -15,7 +15,11 @@ pub(crate) struct Source<'a> {
 impl Source<'_> {
     /// A parse error at a one-based line (or `None` for binary data).
     pub fn error(&self, line: Option<usize>, message: impl Into<String>) -> MeshError {
-        MeshError::Parse { path: self.path.to_path_buf(), line, message: message.into() }
+        MeshError::Parse {
+            path: self.path.to_path_buf(),
+            line,
+            message: message.into(),
+        }
     }
 
     /// A parse error at a one-based line of a text file.
@@ -67,7 +71,10 @@ pub(crate) struct Lines<'a> {
 impl<'a> Lines<'a> {
     /// Lines of `bytes`.
     pub fn new(bytes: &'a [u8]) -> Self {
-        Lines { rest: bytes, number: 0 }
+        Lines {
+            rest: bytes,
+            number: 0,
+        }
     }
 }
 
@@ -90,7 +97,8 @@ impl<'a> Iterator for Lines<'a> {
 
 /// Whitespace-separated tokens of a line.
 pub(crate) fn tokens(line: &[u8]) -> impl Iterator<Item = &[u8]> {
-    line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty())
+    line.split(|b| b.is_ascii_whitespace())
+        .filter(|t| !t.is_empty())
 }
 
 /// The line with leading and trailing ASCII whitespace removed.
@@ -103,13 +111,21 @@ pub(crate) fn show(token: &[u8]) -> String {
     const MAX: usize = 40;
     let cut = token.len() > MAX;
     let shown: String = token[..token.len().min(MAX)].escape_ascii().to_string();
-    if cut { format!("\"{shown}...\"") } else { format!("\"{shown}\"") }
+    if cut {
+        format!("\"{shown}...\"")
+    } else {
+        format!("\"{shown}\"")
+    }
 }
 
 /// A token as UTF-8 text, or a message saying it is not text.
 fn as_text<'t>(token: &'t [u8], what: &str) -> Result<&'t str, String> {
-    std::str::from_utf8(token)
-        .map_err(|_| format!("expected {what}, found non-UTF-8 bytes {} (binary data?)", show(token)))
+    std::str::from_utf8(token).map_err(|_| {
+        format!(
+            "expected {what}, found non-UTF-8 bytes {} (binary data?)",
+            show(token)
+        )
+    })
 }
 
 /// Parses a finite floating-point coordinate.
@@ -127,7 +143,10 @@ pub(crate) fn parse_integer(token: &[u8], what: &str) -> Result<i64, String> {
     let text = as_text(token, what)?;
     text.parse::<i64>().map_err(|e| match e.kind() {
         std::num::IntErrorKind::PosOverflow | std::num::IntErrorKind::NegOverflow => {
-            let what = what.strip_prefix("a ").or(what.strip_prefix("an ")).unwrap_or(what);
+            let what = what
+                .strip_prefix("a ")
+                .or(what.strip_prefix("an "))
+                .unwrap_or(what);
             format!("{what} {} is too large", show(token))
         }
         _ => format!("expected {what}, found {}", show(token)),
@@ -150,7 +169,12 @@ pub(crate) fn sanitize_name(name: &str) -> Cow<'_, str> {
         return Cow::Borrowed("default");
     }
     if clean.chars().any(char::is_control) {
-        Cow::Owned(clean.chars().map(|c| if c.is_control() { '_' } else { c }).collect())
+        Cow::Owned(
+            clean
+                .chars()
+                .map(|c| if c.is_control() { '_' } else { c })
+                .collect(),
+        )
     } else {
         Cow::Borrowed(clean)
     }
@@ -179,21 +203,54 @@ mod tests {
     #[test]
     fn lines_number_from_one_and_strip_carriage_returns() {
         let lines: Vec<_> = Lines::new(b"a\r\nb\n\nc").collect();
-        assert_eq!(lines, vec![(1, &b"a"[..]), (2, &b"b"[..]), (3, &b""[..]), (4, &b"c"[..])]);
+        assert_eq!(
+            lines,
+            vec![
+                (1, &b"a"[..]),
+                (2, &b"b"[..]),
+                (3, &b""[..]),
+                (4, &b"c"[..])
+            ]
+        );
     }
 
     #[test]
     fn coordinates_reject_garbage_and_non_finite_values() {
         assert_eq!(parse_coordinate(b"-1.5e3"), Ok(-1500.0));
-        assert!(parse_coordinate(b"nan").unwrap_err().contains("not a finite number"));
-        assert!(parse_coordinate(b"inf").unwrap_err().contains("not a finite number"));
-        assert!(parse_coordinate(b"1,5").unwrap_err().contains("expected a number"));
-        assert!(parse_coordinate(b"\xff\xfe").unwrap_err().contains("non-UTF-8"));
+        assert!(
+            parse_coordinate(b"nan")
+                .unwrap_err()
+                .contains("not a finite number")
+        );
+        assert!(
+            parse_coordinate(b"inf")
+                .unwrap_err()
+                .contains("not a finite number")
+        );
+        assert!(
+            parse_coordinate(b"1,5")
+                .unwrap_err()
+                .contains("expected a number")
+        );
+        assert!(
+            parse_coordinate(b"\xff\xfe")
+                .unwrap_err()
+                .contains("non-UTF-8")
+        );
     }
 
     #[test]
     fn exact_formatting_round_trips() {
-        for x in [0.1, -0.0, 1e-300, 5e-324, 1e300, f64::MAX, 123456.789, 1.0 / 3.0] {
+        for x in [
+            0.1,
+            -0.0,
+            1e-300,
+            5e-324,
+            1e300,
+            f64::MAX,
+            123456.789,
+            1.0 / 3.0,
+        ] {
             let s = Exact(x).to_string();
             assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{s}");
         }

@@ -1,5 +1,6 @@
 //! Every file of the bad-input corpus (`tests/data/bad-inputs/`) is rejected with an error
 //! that names the file and says what is wrong (the phrase its README.md table expects).
+#![allow(clippy::unwrap_used)] // Test code: a failed unwrap is a failed test.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,9 +23,15 @@ fn expectations(dir: &Path) -> BTreeMap<String, String> {
         let phrase = cells[2];
         let phrase = match phrase.strip_prefix("`` ") {
             Some(p) => p.strip_suffix(" ``").unwrap(),
-            None => phrase.strip_prefix('`').and_then(|p| p.strip_suffix('`')).unwrap(),
+            None => phrase
+                .strip_prefix('`')
+                .and_then(|p| p.strip_suffix('`'))
+                .unwrap(),
         };
-        assert!(out.insert(name.clone(), phrase.to_string()).is_none(), "{name} listed twice");
+        assert!(
+            out.insert(name.clone(), phrase.to_string()).is_none(),
+            "{name} listed twice"
+        );
     }
     out
 }
@@ -40,8 +47,16 @@ fn every_bad_input_is_rejected_with_a_clear_error() {
         .collect();
     files.sort();
     let listed: Vec<&String> = expected.keys().collect();
-    assert_eq!(files.iter().collect::<Vec<_>>(), listed, "README table and directory disagree");
-    assert!(files.len() >= 60, "the corpus should cover every reader ({} files)", files.len());
+    assert_eq!(
+        files.iter().collect::<Vec<_>>(),
+        listed,
+        "README table and directory disagree"
+    );
+    assert!(
+        files.len() >= 60,
+        "the corpus should cover every reader ({} files)",
+        files.len()
+    );
 
     let opts = ReadOptions::new(LengthUnit::Millimetre);
     let mut failures = Vec::new();
@@ -53,7 +68,9 @@ fn every_bad_input_is_rejected_with_a_clear_error() {
             Err(e) => {
                 let message = e.to_string();
                 if !message.starts_with(&path.display().to_string()) {
-                    failures.push(format!("{name}: message does not start with the path: {message}"));
+                    failures.push(format!(
+                        "{name}: message does not start with the path: {message}"
+                    ));
                 } else if !message.contains(phrase.as_str()) {
                     failures.push(format!("{name}: expected {phrase:?} in: {message}"));
                 }
@@ -63,5 +80,11 @@ fn every_bad_input_is_rejected_with_a_clear_error() {
         // Listing groups reads the same data and must fail the same way, never panic.
         assert!(list_groups(&path).is_err(), "{name}: list_groups succeeded");
     }
-    assert!(failures.is_empty(), "{} of {} files:\n{}", failures.len(), files.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} files:\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n")
+    );
 }

@@ -1,5 +1,6 @@
 //! The readers on the real anatomy: every BodyParts3D part against its manifest, and the
 //! MakeHuman skin.
+#![allow(clippy::unwrap_used)] // Test code: a failed unwrap is a failed test.
 
 use nape_mesh::LengthUnit;
 use nape_meshio::{MeshError, ReadOptions, list_groups, read_mesh};
@@ -20,13 +21,27 @@ fn every_bodyparts3d_part_matches_its_manifest() {
         let row: Vec<&str> = line.split('\t').collect();
         let path = dir.join("obj").join(row[file]);
         let mesh = read_mesh(&path, &opts).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(mesh.vertex_count(), row[vertices].parse::<usize>().unwrap(), "{}", row[file]);
-        assert_eq!(mesh.face_count(), row[triangles].parse::<usize>().unwrap(), "{}", row[file]);
+        assert_eq!(
+            mesh.vertex_count(),
+            row[vertices].parse::<usize>().unwrap(),
+            "{}",
+            row[file]
+        );
+        assert_eq!(
+            mesh.face_count(),
+            row[triangles].parse::<usize>().unwrap(),
+            "{}",
+            row[file]
+        );
         assert!(mesh.is_triangle_mesh(), "{}", row[file]);
         // Millimetres became metres and nothing moved: the manifest's z range, / 1000.
         let (lo, hi) = mesh.bounds().unwrap();
         let z = |c: usize| row[c].parse::<f64>().unwrap() / 1000.0;
-        assert!((lo.z - z(zmin)).abs() < 1e-4 && (hi.z - z(zmax)).abs() < 1e-4, "{}", row[file]);
+        assert!(
+            (lo.z - z(zmin)).abs() < 1e-4 && (hi.z - z(zmax)).abs() < 1e-4,
+            "{}",
+            row[file]
+        );
         checked += 1;
     }
     assert_eq!(checked, 75);
@@ -36,20 +51,33 @@ fn every_bodyparts3d_part_matches_its_manifest() {
 fn makehuman_body_group_in_decimetres() {
     let anatomy = nape_fixtures::require_anatomy!();
     let path = anatomy.join("makehuman/base.obj");
-    let body = read_mesh(&path, &ReadOptions::new(LengthUnit::Decimetre).with_group("body")).unwrap();
+    let body = read_mesh(
+        &path,
+        &ReadOptions::new(LengthUnit::Decimetre).with_group("body"),
+    )
+    .unwrap();
     assert_eq!(body.vertex_count(), 13_380);
     assert_eq!(body.face_count(), 13_378);
-    assert!(body.faces.iter().all(|f| f.len() == 4), "the body is all quads");
+    assert!(
+        body.faces.iter().all(|f| f.len() == 4),
+        "the body is all quads"
+    );
     assert_eq!(body.groups, vec!["body".to_string()]);
     let (lo, hi) = body.bounds().unwrap();
     let height = hi.y - lo.y;
     assert!((height - 1.67).abs() < 0.01, "height {height} m");
-    assert!(body.signed_volume() > 0.03, "a closed, outward body of a few tens of litres");
+    assert!(
+        body.signed_volume() > 0.03,
+        "a closed, outward body of a few tens of litres"
+    );
 
     let groups = list_groups(&path).unwrap();
     assert_eq!(groups[0], "body");
     assert!(groups.iter().any(|g| g == "helper-tights"));
-    match read_mesh(&path, &ReadOptions::new(LengthUnit::Decimetre).with_group("skin")) {
+    match read_mesh(
+        &path,
+        &ReadOptions::new(LengthUnit::Decimetre).with_group("skin"),
+    ) {
         Err(MeshError::NoSuchGroup { available, .. }) => assert_eq!(available, groups),
         other => panic!("expected NoSuchGroup, got {other:?}"),
     }

@@ -1,4 +1,5 @@
 //! Writers: exact round trips, deterministic bytes, atomic replacement, refusal of bad meshes.
+#![allow(clippy::unwrap_used)] // Test code: a failed unwrap is a failed test.
 
 mod common;
 
@@ -31,7 +32,10 @@ fn awkward() -> SurfaceMesh {
 fn same_bits(a: &SurfaceMesh, b: &SurfaceMesh) -> bool {
     a.positions.len() == b.positions.len()
         && a.positions.iter().zip(&b.positions).all(|(p, q)| {
-            p.coords.iter().zip(q.coords.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
+            p.coords
+                .iter()
+                .zip(q.coords.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
         })
         && a.faces == b.faces
         && a.face_groups == b.face_groups
@@ -48,25 +52,39 @@ fn obj_round_trip_is_exact_and_output_is_deterministic() {
     let back = read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap();
     assert!(same_bits(&m, &back), "{back:?}");
     write_obj(&path, &back).unwrap();
-    assert_eq!(std::fs::read(&path).unwrap(), first, "same mesh, same bytes");
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        first,
+        "same mesh, same bytes"
+    );
 
     let text = String::from_utf8(first).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "# written by nape; units: metres");
     assert_eq!(lines[2], "v 0.1 -0 1e-300");
-    let groups: Vec<&str> = lines.iter().filter(|l| l.starts_with("g ")).copied().collect();
+    let groups: Vec<&str> = lines
+        .iter()
+        .filter(|l| l.starts_with("g "))
+        .copied()
+        .collect();
     assert_eq!(groups, vec!["g left arm", "g b", "g left arm"]);
-    assert!(text.contains("\nf 5 4 3 2 1\n"), "polygons are written as they are");
+    assert!(
+        text.contains("\nf 5 4 3 2 1\n"),
+        "polygons are written as they are"
+    );
 }
 
 #[test]
 fn ply_round_trip_is_exact_in_every_encoding() {
     let dir = scratch();
     let m = awkward();
-    for (k, enc) in
-        [PlyEncoding::Ascii, PlyEncoding::BinaryLittleEndian, PlyEncoding::BinaryBigEndian]
-            .into_iter()
-            .enumerate()
+    for (k, enc) in [
+        PlyEncoding::Ascii,
+        PlyEncoding::BinaryLittleEndian,
+        PlyEncoding::BinaryBigEndian,
+    ]
+    .into_iter()
+    .enumerate()
     {
         let path = dir.path().join(format!("out{k}.ply"));
         write_ply(&path, &m, enc).unwrap();
@@ -74,7 +92,11 @@ fn ply_round_trip_is_exact_in_every_encoding() {
         assert!(same_bits(&m, &back), "{enc:?}: {back:?}");
         let bytes = std::fs::read(&path).unwrap();
         write_ply(&path, &back, enc).unwrap();
-        assert_eq!(std::fs::read(&path).unwrap(), bytes, "{enc:?} output is deterministic");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            bytes,
+            "{enc:?} output is deterministic"
+        );
         assert!(bytes.starts_with(b"ply\n"));
     }
     // One group: no per-face property, but the name comes back.
@@ -83,7 +105,10 @@ fn ply_round_trip_is_exact_in_every_encoding() {
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains("comment nape group 0 cube\n"), "{text}");
     assert!(!text.contains("property uint group"));
-    assert_eq!(read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap(), cube());
+    assert_eq!(
+        read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap(),
+        cube()
+    );
 }
 
 #[test]
@@ -95,7 +120,10 @@ fn writers_leave_groups_in_first_use_order_and_drop_unused_ones() {
     for name in ["a.obj", "a.ply"] {
         let path = dir.path().join(name);
         write_mesh(&path, &m).unwrap();
-        assert_eq!(read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap(), cube());
+        assert_eq!(
+            read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap(),
+            cube()
+        );
     }
 }
 
@@ -117,13 +145,24 @@ fn writes_are_atomic_and_replace_the_target() {
     let path = dir.path().join("mesh.obj");
     std::fs::write(&path, "old contents").unwrap();
     write_obj(&path, &cube()).unwrap();
-    assert!(std::fs::read_to_string(&path).unwrap().starts_with("# written by nape"));
-    assert_eq!(dir_listing(dir.path()), vec![path.clone()], "no temporary file is left behind");
+    assert!(
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .starts_with("# written by nape")
+    );
+    assert_eq!(
+        dir_listing(dir.path()),
+        vec![path.clone()],
+        "no temporary file is left behind"
+    );
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
         let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
-        assert_eq!(mode, 0o644, "written files are readable by others, like ordinary files");
+        assert_eq!(
+            mode, 0o644,
+            "written files are readable by others, like ordinary files"
+        );
     }
 }
 
@@ -136,7 +175,10 @@ fn a_defective_mesh_is_refused_and_the_old_file_kept() {
     bad.positions[2].x = f64::NAN;
     let err = write_ply(&path, &bad, PlyEncoding::Ascii).unwrap_err();
     assert!(matches!(err, MeshError::Defect { .. }));
-    assert!(err.to_string().starts_with(&path.display().to_string()), "{err}");
+    assert!(
+        err.to_string().starts_with(&path.display().to_string()),
+        "{err}"
+    );
     assert_eq!(std::fs::read_to_string(&path).unwrap(), "old");
     assert_eq!(dir_listing(dir.path()), vec![path]);
 }
@@ -147,13 +189,25 @@ fn writing_names_the_file_when_it_cannot() {
     let missing_dir = dir.path().join("no/such/dir/out.obj");
     let err = write_obj(&missing_dir, &cube()).unwrap_err();
     assert!(matches!(err, MeshError::Io { .. }));
-    assert!(err.to_string().starts_with(&missing_dir.display().to_string()));
+    assert!(
+        err.to_string()
+            .starts_with(&missing_dir.display().to_string())
+    );
 
     let off = dir.path().join("out.off");
     let err = write_mesh(&off, &cube()).unwrap_err();
-    assert_eq!(err.to_string(), format!("{}: nape does not write OFF files (write .obj, .ply or .stl)", off.display()));
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "{}: nape does not write OFF files (write .obj, .ply or .stl)",
+            off.display()
+        )
+    );
     let xyz = dir.path().join("out.xyz");
-    assert!(matches!(write_mesh(&xyz, &cube()), Err(MeshError::UnknownFormat { .. })));
+    assert!(matches!(
+        write_mesh(&xyz, &cube()),
+        Err(MeshError::UnknownFormat { .. })
+    ));
     assert!(dir_listing(dir.path()).is_empty());
 }
 

@@ -7,7 +7,7 @@
 //! manubrium and the acromioclavicular facet come out of this carving).
 
 use nalgebra::Matrix3;
-use nape_manifest::{Role, Side};
+use nape_manifest::Role;
 
 use crate::layout::{Frame, Layout, MM, Vertebra, VertebraKind, mm};
 use crate::sdf::{P3, Sdf, V3};
@@ -34,6 +34,23 @@ pub(crate) struct Bone {
     pub raw: Sdf,
     pub sdf: Sdf,
     pub detail: Detail,
+}
+
+impl Bone {
+    /// Lattice spacing and target edge length at resolution 2, in metres.
+    pub fn spacing(&self) -> (f64, f64) {
+        let (h, edge) = match self.stem {
+            "cranium" => (3.0, 4.5),
+            "face" => (2.2, 3.5),
+            "sternum" => (2.0, 3.5),
+            s if s.starts_with("scapula") => (1.8, 3.5),
+            "mandible" => (1.8, 3.0),
+            s if s.starts_with("clavicle") => (2.0, 3.0),
+            "hyoid" | "thyroid" | "cricoid" => (0.9, 1.8),
+            _ => (1.3, 2.4),
+        };
+        (h * MM, edge * MM)
+    }
 }
 
 fn axes(f: &Frame) -> Matrix3<f64> {
@@ -403,7 +420,3 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
     out
 }
 
-/// Side of a bone for the manifest: base and skull parts form one body, so `none`.
-pub(crate) fn manifest_side(_bone: &Bone) -> Side {
-    Side::None
-}

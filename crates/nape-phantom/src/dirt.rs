@@ -194,9 +194,10 @@ pub(crate) fn apply(m: &mut SurfaceMesh, plan: &DirtPlan, inside: Point, rng: &m
         }
     }
     // Stray fragments just outside the surface.
+    let clean: Vec<Point> = m.positions[..nv].to_vec();
     let frag_at = |rng: &mut SplitMix64| -> (Point, Vector) {
         let v = rng.below(nv);
-        (m.positions[v], nrm[v])
+        (clean[v], nrm[v])
     };
     for _ in 0..plan.closed_fragments {
         let (p, n) = frag_at(rng);

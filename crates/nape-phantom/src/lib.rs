@@ -143,10 +143,9 @@ impl Phantom {
 pub const AXES: &str = "metres; +x subject's left, +y posterior, +z superior (as BodyParts3D); \
 origin at the centre of the first thoracic vertebral body";
 
-/// Lattice spacing at resolution 2, in metres, by kind of part.
-const H_FINE: f64 = 1.1 * MM;
-const H_COARSE: f64 = 2.2 * MM;
-const H_SKIN: f64 = 6.0 * MM;
+/// Lattice spacing and target edge length of the skin at resolution 2, in metres.
+const H_SKIN: f64 = 5.0 * MM;
+const EDGE_SKIN: f64 = 8.0 * MM;
 
 fn to_surface(m: &TriMesh, stem: &str, scale: f64) -> SurfaceMesh {
     let pos = m.positions.iter().map(|p| P3::from(p.coords * scale)).collect();
@@ -166,6 +165,7 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         return Err(PhantomError::Resolution { resolution: options.resolution });
     }
     let density = (f64::from(options.resolution) / 2.0).sqrt();
+    let t0 = std::time::Instant::now();
     let var = Variation::from_seed(options.seed);
     let lay = layout::Layout::new(var);
     let bone_defs = bones::bones(&lay);
@@ -177,11 +177,8 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
             if b.mirror_of.is_some() {
                 return None;
             }
-            let h = match b.detail {
-                bones::Detail::Fine => H_FINE,
-                bones::Detail::Coarse => H_COARSE,
-            } / density;
-            Some(polygonize(&b.sdf, &b.sdf.bounds(), &PolygonizeOptions { h, rounds: 3 }))
+            let (h, edge) = b.spacing();
+            Some(polygonize(&b.sdf, &b.sdf.bounds(), &PolygonizeOptions { h: h / density, edge: edge / density }))
         })
         .collect();
     let mut bone_meshes: Vec<TriMesh> = Vec::with_capacity(bone_defs.len());
@@ -197,25 +194,32 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         bone_meshes.push(m);
     }
 
+    eprintln!("TIMING bones {:.3}", t0.elapsed().as_secs_f64());
     // Muscles (left side built, right side mirrored).
     let env = skin::envelope(&lay);
     let muscle_defs = muscles::muscles(&lay, &bone_defs, &env, density);
-    let mut muscle_sdfs = Vec::new();
+    let mut spheres = Vec::new();
     for m in &muscle_defs {
-        let left = muscles::spheres_sdf(&m.muscle);
-        muscle_sdfs.push(bones::mirror(&left));
-        muscle_sdfs.push(left);
+        for &(c, r) in &m.muscle.spheres {
+            spheres.push((c, r));
+            spheres.push((P3::new(-c.x, c.y, c.z), r));
+        }
     }
+    let muscle_sdfs = vec![sdf::Sdf::Spheres {
+        set: std::sync::Arc::new(sweep::SphereSet::new(spheres, 12.0 * MM)),
+    }];
 
+    eprintln!("TIMING muscles {:.3}", t0.elapsed().as_secs_f64());
     // Skin.
     let raw: Vec<sdf::Sdf> = bone_defs.iter().map(|b| b.raw.clone()).collect();
     let skin_sdf = skin::skin(&lay, &env, &raw, &muscle_sdfs);
     let skin_mesh = polygonize(
         &skin_sdf,
         &skin::skin_bounds(&skin_sdf, &lay),
-        &PolygonizeOptions { h: H_SKIN / density, rounds: 2 },
+        &PolygonizeOptions { h: H_SKIN / density, edge: EDGE_SKIN / density },
     );
 
+    eprintln!("TIMING skin {:.3}", t0.elapsed().as_secs_f64());
     // Assemble in manifest order.
     let s = var.scale;
     let mut parts: Vec<PhantomPart> = Vec::new();

@@ -38,13 +38,6 @@ fn lx(lay: &Layout, x: f64, y: f64, z: f64) -> P3 {
 /// Builds the left muscles in dependency order (thyrohyoid, sternohyoid,
 /// sternocleidomastoid, trapezius); each later muscle keeps clear of the earlier ones.
 pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64) -> Vec<MuscleDef> {
-    let obstacles_of = |extra: &[Sdf]| -> Vec<Obstacle> {
-        let mut v: Vec<Obstacle> = bones.iter().map(|b| Obstacle { sdf: &b.sdf, bounds: b.sdf.bounds() }).collect();
-        for e in extra {
-            v.push(Obstacle { sdf: e, bounds: e.bounds() });
-        }
-        v
-    };
     let edge = |base_mm: f64| base_mm * MM / density;
     let hyoid = find(bones, "hyoid");
     let thyroid = find(bones, "thyroid");
@@ -68,7 +61,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             ramps: [6.0 * MM, 6.0 * MM],
             free_ends: [0.2, 0.2],
             layer: None,
-            obstacles: obstacles_of(&[]),
+            obstacles: obstacles(bones, &[]),
             clearance: 1.0 * MM,
             edge: edge(2.0),
         };
@@ -92,7 +85,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             ramps: [7.0 * MM, 8.0 * MM],
             free_ends: [0.08, 0.08],
             layer: None,
-            obstacles: obstacles_of(&done),
+            obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(2.5),
         };
@@ -122,7 +115,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             ramps: [12.0 * MM, 12.0 * MM],
             free_ends: [0.12, 0.1],
             layer: Some(Layer { envelope, depth: 11.0 * MM }),
-            obstacles: obstacles_of(&done),
+            obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(3.5),
         };
@@ -184,7 +177,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             ramps: [10.0 * MM, 10.0 * MM],
             free_ends: [0.1, 0.1],
             layer: Some(Layer { envelope, depth }),
-            obstacles: obstacles_of(&done),
+            obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(4.5),
         };
@@ -196,6 +189,14 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         attachments: vec!["cranium", "c7", "t1", "t2", "clavicle-left", "scapula-left"],
     });
     out
+}
+
+fn obstacles<'a>(bones: &'a [Bone], extra: &'a [Sdf]) -> Vec<Obstacle<'a>> {
+    let mut v: Vec<Obstacle> = bones.iter().map(|b| Obstacle { sdf: &b.sdf, bounds: b.sdf.bounds() }).collect();
+    for e in extra {
+        v.push(Obstacle { sdf: e, bounds: e.bounds() });
+    }
+    v
 }
 
 /// The union of a muscle's spheres as a distance function (reach 12 mm).

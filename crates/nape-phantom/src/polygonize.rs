@@ -15,6 +15,7 @@
 use std::collections::HashMap;
 
 use rayon::prelude::*;
+use smallvec::SmallVec;
 
 use crate::sdf::{Aabb, P3, Sdf, V3};
 
@@ -30,8 +31,8 @@ pub(crate) struct TriMesh {
 pub(crate) struct PolygonizeOptions {
     /// Lattice spacing in metres.
     pub h: f64,
-    /// Rounds of collapse, flip and relaxation.
-    pub rounds: usize,
+    /// Target edge length of the output in metres (at least `h`).
+    pub edge: f64,
 }
 
 const BLOCK: usize = 8;
@@ -40,8 +41,12 @@ const LIPSCHITZ: f64 = 2.0;
 
 /// Polygonizes the zero set of `sdf` inside `bounds`.
 pub(crate) fn polygonize(sdf: &Sdf, bounds: &Aabb, opts: &PolygonizeOptions) -> TriMesh {
+    let t = std::time::Instant::now();
     let mut mesh = marching_tetrahedra(sdf, bounds, opts.h);
-    improve(&mut mesh, sdf, opts.h, opts.rounds);
+    let t1 = t.elapsed().as_secs_f64();
+    let n0 = mesh.triangles.len();
+    improve(&mut mesh, sdf, opts.h, opts.edge.max(opts.h));
+    eprintln!("TIMING polygonize h {:.2}mm mt {:.3}s ({} tris) improve {:.3}s ({} tris)", opts.h * 1e3, t1, n0, t.elapsed().as_secs_f64() - t1, mesh.triangles.len());
     mesh
 }
 
@@ -121,55 +126,76 @@ fn marching_tetrahedra(sdf: &Sdf, bounds: &Aabb, h: f64) -> TriMesh {
     mesh
 }
 
-/// Even permutations putting each inside set first, per inside mask (bit i = vertex i).
+/// Lazily evaluated lattice values of one block.
+struct BlockValues<'a> {
+    sdf: &'a Sdf,
+    lat: &'a Lattice,
+    o: [usize; 3],
+    dim: [usize; 3],
+    fc: Vec<f64>,
+    fm: Vec<f64>,
+}
+
+impl BlockValues<'_> {
+    fn idx(&self, l: [usize; 3]) -> usize {
+        (l[0] * self.dim[1] + l[1]) * self.dim[2] + l[2]
+    }
+    fn corner(&mut self, l: [usize; 3]) -> Vert {
+        let (gi, gj, gk) = (self.o[0] + l[0], self.o[1] + l[1], self.o[2] + l[2]);
+        let p = self.lat.corner(gi, gj, gk);
+        let i = self.idx(l);
+        if self.fc[i].is_nan() {
+            self.fc[i] = self.sdf.eval(&p);
+        }
+        Vert { id: corner_id(gi, gj, gk, self.lat.n), p, f: self.fc[i] }
+    }
+    fn centre(&mut self, l: [usize; 3]) -> Vert {
+        let (gi, gj, gk) = (self.o[0] + l[0], self.o[1] + l[1], self.o[2] + l[2]);
+        let p = self.lat.centre(gi, gj, gk);
+        let i = self.idx(l);
+        if self.fm[i].is_nan() {
+            self.fm[i] = self.sdf.eval(&p);
+        }
+        Vert { id: centre_id(gi, gj, gk, self.lat.n), p, f: self.fm[i] }
+    }
+}
+
 fn march_block(sdf: &Sdf, lat: &Lattice, b: [usize; 3]) -> BlockOut {
     let mut out = BlockOut { triangles: Vec::new(), points: Vec::new() };
     let n = lat.n;
-    let i0 = b[0] * BLOCK;
-    let j0 = b[1] * BLOCK;
-    let k0 = b[2] * BLOCK;
-    let ni = BLOCK.min(n[0] - i0);
-    let nj = BLOCK.min(n[1] - j0);
-    let nk = BLOCK.min(n[2] - k0);
+    let o = [b[0] * BLOCK, b[1] * BLOCK, b[2] * BLOCK];
+    let nb = [BLOCK.min(n[0] - o[0]), BLOCK.min(n[1] - o[1]), BLOCK.min(n[2] - o[2])];
     // Skip blocks certainly free of the surface.
     let c = lat.origin
         + V3::new(
-            i0 as f64 + ni as f64 * 0.5,
-            j0 as f64 + nj as f64 * 0.5,
-            k0 as f64 + nk as f64 * 0.5,
+            o[0] as f64 + nb[0] as f64 * 0.5,
+            o[1] as f64 + nb[1] as f64 * 0.5,
+            o[2] as f64 + nb[2] as f64 * 0.5,
         ) * lat.h;
-    let radius = 0.5 * lat.h * (((ni + 1).pow(2) + (nj + 1).pow(2) + (nk + 1).pow(2)) as f64).sqrt();
+    let radius =
+        0.5 * lat.h * (((nb[0] + 1).pow(2) + (nb[1] + 1).pow(2) + (nb[2] + 1).pow(2)) as f64).sqrt();
     if sdf.eval(&c).abs() > LIPSCHITZ * radius + lat.h {
         return out;
     }
-    // Corner values (ni+1)^3 and centre values (ni+1)^3 (one extra layer of centres).
-    let dim = [ni + 1, nj + 1, nk + 1];
-    let idx = |i: usize, j: usize, k: usize| (i * dim[1] + j) * dim[2] + k;
+    let dim = [nb[0] + 1, nb[1] + 1, nb[2] + 1];
     let total = dim[0] * dim[1] * dim[2];
-    let mut fc = vec![0.0; total];
-    let mut fm = vec![f64::INFINITY; total];
-    for i in 0..dim[0] {
-        for j in 0..dim[1] {
-            for k in 0..dim[2] {
-                fc[idx(i, j, k)] = sdf.eval(&lat.corner(i0 + i, j0 + j, k0 + k));
-                let (gi, gj, gk) = (i0 + i, j0 + j, k0 + k);
-                if gi < n[0] && gj < n[1] && gk < n[2] {
-                    fm[idx(i, j, k)] = sdf.eval(&lat.centre(gi, gj, gk));
+    let mut vals = BlockValues { sdf, lat, o, dim, fc: vec![f64::NAN; total], fm: vec![f64::NAN; total] };
+    for i in 0..nb[0] {
+        for j in 0..nb[1] {
+            for k in 0..nb[2] {
+                let a = [i, j, k];
+                let ca = vals.centre(a);
+                // Every vertex of the three octahedra below lies within h of this centre.
+                if ca.f.abs() > LIPSCHITZ * lat.h {
+                    continue;
                 }
-            }
-        }
-    }
-    // Octahedra between centre (i,j,k) and its +d neighbour, for every cube in the block.
-    for i in 0..ni {
-        for j in 0..nj {
-            for k in 0..nk {
                 for d in 0..3 {
-                    let (mut a, mut bq) = ([i, j, k], [i, j, k]);
+                    let mut bq = a;
                     bq[d] += 1;
-                    if i0 + bq[0] >= n[0] || j0 + bq[1] >= n[1] || k0 + bq[2] >= n[2] {
+                    if o[d] + bq[d] >= n[d] {
                         continue;
                     }
-                    // Face corners at plane bq[d], in cyclic order.
+                    let cb = vals.centre(bq);
                     let (e1, e2) = ((d + 1) % 3, (d + 2) % 3);
                     let mut face = [[0usize; 3]; 4];
                     for (q, (s1, s2)) in [(0, 0), (1, 0), (1, 1), (0, 1)].into_iter().enumerate() {
@@ -179,17 +205,9 @@ fn march_block(sdf: &Sdf, lat: &Lattice, b: [usize; 3]) -> BlockOut {
                         f[e2] += s2;
                         face[q] = f;
                     }
-                    a = [i, j, k];
+                    let fv = face.map(|f| vals.corner(f));
                     for q in 0..4 {
-                        let fa = face[q];
-                        let fb = face[(q + 1) % 4];
-                        let verts = [
-                            Vert::centre(a, [i0, j0, k0], &fm, &idx, lat),
-                            Vert::centre(bq, [i0, j0, k0], &fm, &idx, lat),
-                            Vert::corner(fa, [i0, j0, k0], &fc, &idx, lat),
-                            Vert::corner(fb, [i0, j0, k0], &fc, &idx, lat),
-                        ];
-                        march_tet(verts, &mut out);
+                        march_tet([ca, cb, fv[q], fv[(q + 1) % 4]], &mut out);
                     }
                 }
             }
@@ -203,29 +221,6 @@ struct Vert {
     id: u64,
     p: P3,
     f: f64,
-}
-
-impl Vert {
-    fn corner(
-        l: [usize; 3],
-        o: [usize; 3],
-        fc: &[f64],
-        idx: &dyn Fn(usize, usize, usize) -> usize,
-        lat: &Lattice,
-    ) -> Vert {
-        let (gi, gj, gk) = (o[0] + l[0], o[1] + l[1], o[2] + l[2]);
-        Vert { id: corner_id(gi, gj, gk, lat.n), p: lat.corner(gi, gj, gk), f: fc[idx(l[0], l[1], l[2])] }
-    }
-    fn centre(
-        l: [usize; 3],
-        o: [usize; 3],
-        fm: &[f64],
-        idx: &dyn Fn(usize, usize, usize) -> usize,
-        lat: &Lattice,
-    ) -> Vert {
-        let (gi, gj, gk) = (o[0] + l[0], o[1] + l[1], o[2] + l[2]);
-        Vert { id: centre_id(gi, gj, gk, lat.n), p: lat.centre(gi, gj, gk), f: fm[idx(l[0], l[1], l[2])] }
-    }
 }
 
 fn edge_point(a: &Vert, b: &Vert, out: &mut BlockOut) -> (u64, u64) {
@@ -322,15 +317,28 @@ impl Editable {
         self.vf[v as usize].iter().copied().filter(|&f| self.alive[f as usize])
     }
 
-    fn neighbours(&self, v: u32) -> Vec<u32> {
-        let mut n: Vec<u32> = self
-            .faces_of(v)
-            .flat_map(|f| self.tris[f as usize])
-            .filter(|&w| w != v)
-            .collect();
+    fn neighbours(&self, v: u32) -> SmallVec<[u32; 24]> {
+        let mut n: SmallVec<[u32; 24]> = SmallVec::new();
+        for f in self.faces_of(v) {
+            for w in self.tris[f as usize] {
+                if w != v && !n.contains(&w) {
+                    n.push(w);
+                }
+            }
+        }
         n.sort_unstable();
-        n.dedup();
         n
+    }
+
+    /// Drops dead faces from the incidence lists.
+    fn compact(&mut self) {
+        for l in &mut self.vf {
+            l.retain(|&f| self.alive[f as usize]);
+        }
+    }
+
+    fn has_edge(&self, a: u32, b: u32) -> bool {
+        self.faces_of(a).any(|f| self.tris[f as usize].contains(&b))
     }
 
     fn normal(&self, t: [u32; 3]) -> V3 {
@@ -339,7 +347,7 @@ impl Editable {
     }
 
     /// Faces containing both `a` and `b`.
-    fn edge_faces(&self, a: u32, b: u32) -> Vec<u32> {
+    fn edge_faces(&self, a: u32, b: u32) -> SmallVec<[u32; 4]> {
         self.faces_of(a).filter(|&f| self.tris[f as usize].contains(&b)).collect()
     }
 
@@ -350,13 +358,13 @@ impl Editable {
         if shared.len() != 2 {
             return false;
         }
-        let opposite: Vec<u32> = shared
+        let opposite: SmallVec<[u32; 2]> = shared
             .iter()
             .map(|&f| self.tris[f as usize].into_iter().find(|&w| w != a && w != b).unwrap_or(a))
             .collect();
         let na = self.neighbours(a);
         let nb = self.neighbours(b);
-        let common: Vec<u32> = na.iter().copied().filter(|w| nb.binary_search(w).is_ok()).collect();
+        let common: SmallVec<[u32; 4]> = na.iter().copied().filter(|w| nb.binary_search(w).is_ok()).collect();
         if common.len() != 2 || !opposite.iter().all(|o| common.contains(o)) {
             return false;
         }
@@ -371,7 +379,8 @@ impl Editable {
         }
         // No flips, no long edges, no needles.
         for v in [a, b] {
-            for f in self.faces_of(v).collect::<Vec<_>>() {
+            let fs: SmallVec<[u32; 24]> = self.faces_of(v).collect();
+            for f in fs {
                 if shared.contains(&f) {
                     continue;
                 }
@@ -401,7 +410,7 @@ impl Editable {
         for &f in &shared {
             self.alive[f as usize] = false;
         }
-        let moved: Vec<u32> = self.faces_of(a).collect();
+        let moved: SmallVec<[u32; 24]> = self.faces_of(a).collect();
         for f in moved {
             for c in self.tris[f as usize].iter_mut() {
                 if *c == a {
@@ -438,14 +447,13 @@ impl Editable {
         }
         let c = r0[2];
         let d = r1[2];
-        if c == d || self.neighbours(c).binary_search(&d).is_ok() {
+        if c == d || self.has_edge(c, d) {
             return false;
         }
         let va = |v: u32| valence[v as usize];
-        let target = |v: u32| 6;
-        let dev = |x: i32, v: u32| (x - target(v)).pow(2);
-        let before = dev(va(a), a) + dev(va(b), b) + dev(va(c), c) + dev(va(d), d);
-        let after = dev(va(a) - 1, a) + dev(va(b) - 1, b) + dev(va(c) + 1, c) + dev(va(d) + 1, d);
+        let dev = |x: i32| (x - 6).pow(2);
+        let before = dev(va(a)) + dev(va(b)) + dev(va(c)) + dev(va(d));
+        let after = dev(va(a) - 1) + dev(va(b) - 1) + dev(va(c) + 1) + dev(va(d) + 1);
         if after >= before || va(a) <= 3 || va(b) <= 3 {
             return false;
         }
@@ -492,6 +500,41 @@ impl Editable {
         e
     }
 
+    /// One step of tangential Laplacian smoothing over the live faces (no projection).
+    fn smooth(&mut self) {
+        let n = self.pos.len();
+        let mut nrm = vec![V3::zeros(); n];
+        let mut sum = vec![V3::zeros(); n];
+        let mut cnt = vec![0u32; n];
+        for (f, t) in self.tris.iter().enumerate() {
+            if !self.alive[f] {
+                continue;
+            }
+            let fnrm = self.normal(*t);
+            for c in 0..3 {
+                let (a, b) = (t[c] as usize, t[(c + 1) % 3] as usize);
+                nrm[a] += fnrm;
+                // Each undirected edge is seen once from each of its two faces.
+                sum[a] += self.pos[b].coords;
+                sum[b] += self.pos[a].coords;
+                cnt[a] += 1;
+                cnt[b] += 1;
+            }
+        }
+        for v in 0..n {
+            if cnt[v] == 0 {
+                continue;
+            }
+            let l = nrm[v].norm();
+            if l <= 0.0 {
+                continue;
+            }
+            let nv = nrm[v] / l;
+            let d = sum[v] / f64::from(cnt[v]) - self.pos[v].coords;
+            self.pos[v] += (d - nv * d.dot(&nv)) * 0.5;
+        }
+    }
+
     fn finish(self) -> TriMesh {
         let mut map = vec![u32::MAX; self.pos.len()];
         let mut out = TriMesh::default();
@@ -513,48 +556,61 @@ impl Editable {
     }
 }
 
-/// Collapses short edges, flips edges toward valence 6, and relaxes vertices on the zero set.
-fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, rounds: usize) {
-    for _ in 0..rounds {
-        let mut ed = Editable::new(mesh);
-        // Collapse edges shorter than 0.45 h, shortest first.
+/// Collapses short edges toward the target length, flips edges toward valence 6 and
+/// smooths tangentially; finally relaxes every vertex onto the zero set.
+fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
+    let mut ed = Editable::new(mesh);
+    for _pass in 0..10 {
         let mut cand: Vec<(f64, u32, u32)> = ed
             .edges()
             .into_iter()
             .map(|(a, b)| ((ed.pos[a as usize] - ed.pos[b as usize]).norm(), a, b))
-            .filter(|e| e.0 < 0.45 * h)
+            .filter(|e| e.0 < 0.75 * target)
             .collect();
         cand.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
-        let mut touched = vec![false; ed.pos.len()];
+        let mut gone = vec![false; ed.pos.len()];
+        let mut collapsed = 0usize;
         for (_, a, b) in cand {
-            if touched[a as usize] || touched[b as usize] {
+            if gone[a as usize] || gone[b as usize] {
                 continue;
             }
-            let p = nalgebra::center(&ed.pos[a as usize], &ed.pos[b as usize]);
-            if ed.try_collapse(a, b, p, 1.3 * h) {
-                touched[a as usize] = true;
-                touched[b as usize] = true;
+            let (pa, pb) = (ed.pos[a as usize], ed.pos[b as usize]);
+            if (pa - pb).norm() >= 0.75 * target {
+                continue;
+            }
+            if ed.try_collapse(a, b, nalgebra::center(&pa, &pb), 1.33 * target) {
+                gone[a as usize] = true;
+                collapsed += 1;
             }
         }
-        // Flips.
-        let mut valence = vec![0i32; ed.pos.len()];
-        for (a, b) in ed.edges() {
-            valence[a as usize] += 1;
-            valence[b as usize] += 1;
+        ed.compact();
+        flip_pass(&mut ed);
+        ed.smooth();
+        if collapsed * 100 < ed.alive.iter().filter(|&&a| a).count() {
+            break;
         }
-        for (a, b) in ed.edges() {
-            ed.try_flip(a, b, &mut valence);
-        }
-        *mesh = ed.finish();
-        relax(mesh, sdf, h, 2);
     }
-    relax(mesh, sdf, h, 2);
+    flip_pass(&mut ed);
+    *mesh = ed.finish();
+    let adj = adjacency(mesh);
+    for _ in 0..3 {
+        smooth(mesh, &adj, Some(sdf), h);
+    }
 }
 
-/// Tangential Laplacian smoothing followed by projection onto the zero set.
-pub(crate) fn relax(mesh: &mut TriMesh, sdf: &Sdf, h: f64, iterations: usize) {
-    let n = mesh.positions.len();
-    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+fn flip_pass(ed: &mut Editable) {
+    let mut valence = vec![0i32; ed.pos.len()];
+    for (a, b) in ed.edges() {
+        valence[a as usize] += 1;
+        valence[b as usize] += 1;
+    }
+    for (a, b) in ed.edges() {
+        ed.try_flip(a, b, &mut valence);
+    }
+}
+
+fn adjacency(mesh: &TriMesh) -> Vec<Vec<u32>> {
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); mesh.positions.len()];
     for t in &mesh.triangles {
         for c in 0..3 {
             let (a, b) = (t[c], t[(c + 1) % 3]);
@@ -566,27 +622,62 @@ pub(crate) fn relax(mesh: &mut TriMesh, sdf: &Sdf, h: f64, iterations: usize) {
         a.sort_unstable();
         a.dedup();
     }
-    for _ in 0..iterations {
-        let normals = vertex_normals(&mesh.positions, &mesh.triangles);
-        let pos = &mesh.positions;
-        let new: Vec<P3> = (0..n)
-            .into_par_iter()
-            .map(|v| {
-                let p = pos[v];
-                if adj[v].is_empty() {
-                    return p;
-                }
-                let c = adj[v].iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
-                    / adj[v].len() as f64;
-                let d = c - p.coords;
-                let nv = normals[v];
-                let t = d - nv * d.dot(&nv);
-                let q = p + t * 0.5;
-                sdf.project(&q, 0.0, h * 0.05, 2, h * 0.5)
-            })
-            .collect();
-        mesh.positions = new;
+    adj
+}
+
+/// One step of tangential Laplacian smoothing; with `sdf`, followed by Newton steps onto
+/// its zero set.
+fn smooth(mesh: &mut TriMesh, adj: &[Vec<u32>], sdf: Option<&Sdf>, h: f64) {
+    let normals = vertex_normals(&mesh.positions, &mesh.triangles);
+    let pos = &mesh.positions;
+    let new: Vec<P3> = (0..pos.len())
+        .into_par_iter()
+        .map(|v| {
+            let p = pos[v];
+            if adj[v].is_empty() {
+                return p;
+            }
+            let c = adj[v].iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
+                / adj[v].len() as f64;
+            let d = c - p.coords;
+            let nv = normals[v];
+            let q = p + (d - nv * d.dot(&nv)) * 0.5;
+            match sdf {
+                Some(f) => newton(f, &q, h),
+                None => q,
+            }
+        })
+        .collect();
+    mesh.positions = new;
+}
+
+/// Two Newton steps toward the zero set with forward differences (step h/20), each capped
+/// at h.
+fn newton(sdf: &Sdf, p: &P3, h: f64) -> P3 {
+    let e = h * 0.05;
+    let mut q = *p;
+    for _ in 0..2 {
+        let f = sdf.eval(&q);
+        let g = V3::new(
+            sdf.eval(&(q + V3::x() * e)) - f,
+            sdf.eval(&(q + V3::y() * e)) - f,
+            sdf.eval(&(q + V3::z() * e)) - f,
+        ) / e;
+        let gg = g.norm_squared();
+        if gg < 1e-12 {
+            break;
+        }
+        let mut step = g * (f / gg);
+        let n = step.norm();
+        if n > h {
+            step *= h / n;
+        }
+        q -= step;
+        if n < 1e-7 * h {
+            break;
+        }
     }
+    q
 }
 
 /// Area-weighted unit vertex normals.
@@ -642,7 +733,7 @@ mod tests {
     #[test]
     fn sphere_becomes_a_closed_oriented_surface_with_the_right_volume() {
         let s = Sdf::sphere(P3::origin(), 1.0);
-        let m = polygonize(&s, &s.bounds(), &PolygonizeOptions { h: 0.1, rounds: 2 });
+        let m = polygonize(&s, &s.bounds(), &PolygonizeOptions { h: 0.1, edge: 0.15 });
         for (_, (f, b)) in edge_counts(&m) {
             assert_eq!((f, b), (1, 1), "every edge once in each direction");
         }
@@ -663,7 +754,7 @@ mod tests {
             })
             .collect();
         let ring = Sdf::chain(&pts, &[0.3; 17], 0.0);
-        let m = polygonize(&ring, &ring.bounds(), &PolygonizeOptions { h: 0.08, rounds: 2 });
+        let m = polygonize(&ring, &ring.bounds(), &PolygonizeOptions { h: 0.08, edge: 0.12 });
         let e = edge_counts(&m);
         assert!(e.values().all(|&c| c == (1, 1)));
         // Euler characteristic 0 for a torus.

@@ -100,8 +100,8 @@ pub(crate) enum Sdf {
     Union { k: f64, items: Vec<Sdf>, bounds: Vec<Aabb> },
     /// Smooth intersection.
     Intersect { k: f64, a: Box<Sdf>, b: Box<Sdf> },
-    /// Smooth difference `a` minus `b`.
-    Subtract { k: f64, a: Box<Sdf>, b: Box<Sdf> },
+    /// Smooth difference `a` minus `b` (`bb` caches the bounds of `b`).
+    Subtract { k: f64, a: Box<Sdf>, b: Box<Sdf>, bb: Aabb },
     /// The shape dilated by `d` (eroded when negative).
     Offset { d: f64, a: Box<Sdf> },
     /// The shape mirrored through the plane x = 0.
@@ -150,7 +150,8 @@ impl Sdf {
 
     /// `self` minus `other`, blended with radius `k`.
     pub fn minus(self, other: Sdf, k: f64) -> Sdf {
-        Sdf::Subtract { k, a: Box::new(self), b: Box::new(other) }
+        let bb = other.bounds();
+        Sdf::Subtract { k, a: Box::new(self), b: Box::new(other), bb }
     }
 
     /// `self` intersected with `other`, blended with radius `k`.
@@ -230,21 +231,25 @@ impl Sdf {
             Sdf::Triangle { a, b, c, r } => point_triangle_distance(p, a, b, c) - r,
             Sdf::HalfSpace { n, d } => n.dot(&p.coords) - d,
             Sdf::Union { k, items, bounds } => {
+                // Nearest boxes first, so that far items are culled.
+                let mut order: smallvec::SmallVec<[(f64, u32); 32]> =
+                    bounds.iter().enumerate().map(|(i, b)| (b.distance(p), i as u32)).collect();
+                order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 let mut best = f64::INFINITY;
-                for (item, bb) in items.iter().zip(bounds) {
-                    if best.is_finite() && bb.distance(p) >= best + k.max(0.0) {
-                        continue;
+                for (d, i) in order {
+                    if best.is_finite() && d >= best + k.max(0.0) {
+                        break;
                     }
-                    let v = item.eval(p);
+                    let v = items[i as usize].eval(p);
                     best = if best.is_finite() { smin(best, v, *k) } else { v };
                 }
                 best
             }
             Sdf::Intersect { k, a, b } => smax(a.eval(p), b.eval(p), *k),
-            Sdf::Subtract { k, a, b } => {
+            Sdf::Subtract { k, a, b, bb } => {
                 let va = a.eval(p);
-                // Far outside `a` the subtraction cannot matter.
-                if va > *k {
+                // Far outside `a`, or far from `b`, the subtraction cannot matter.
+                if va > *k || bb.distance(p) >= k - va {
                     return va;
                 }
                 smax(va, -b.eval(p), *k)

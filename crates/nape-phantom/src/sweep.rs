@@ -178,7 +178,7 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         smoothstep(s / a.max(1e-9)) * smoothstep((length - s) / b.max(1e-9))
     };
     let half_t = spec.thickness * 0.5;
-    let profile = |s: f64| -> f64 {
+    let profile_in = |s: f64, length: f64| -> f64 {
         let [r0, r1] = spec.ramps;
         let mut h = 1.0;
         if s < r0 {
@@ -198,7 +198,7 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
             if w <= 0.0 {
                 continue;
             }
-            let h_here = profile(s0[i]);
+            let h_here = profile_in(s0[i], length);
             for j in 0..=FINE_V {
                 let mut p = grid[i][j];
                 if let Some(layer) = &spec.layer {
@@ -232,6 +232,7 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     }
     let s = fibre_len(&grid);
     let length = s[FINE_U];
+    let profile = |x: f64| profile_in(x, length);
     // Normals of the mid-surface.
     let normal_at = |i: usize, j: usize| -> V3 {
         let du = grid[(i + 1).min(FINE_U)][j] - grid[i.saturating_sub(1)][j];
@@ -244,7 +245,7 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     let mut prof = vec![0.0];
     for i in 1..=FINE_U {
         let ds = s[i] - s[i - 1];
-        let dh = profile(s[i] * length / length) - profile(s[i - 1]);
+        let dh = profile(s[i]) - profile(s[i - 1]);
         let last = prof[i - 1];
         prof.push(last + (ds * ds + dh * dh).sqrt());
     }
@@ -360,11 +361,19 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         }
         ring_ids.push(ids);
     }
-    // Triangles.
-    let mut quad = |mesh: &mut TriMesh, a: u32, b: u32, c: u32, d: u32| {
-        // a b c d counter-clockwise (in parameter space); split along the shorter diagonal.
+    // Triangles. `end` marks a ridge end vertex: quads touching one must split along the
+    // diagonal through it, or the quads above and below the ridge would share a diagonal.
+    let quad = |mesh: &mut TriMesh, q: [u32; 4], end: [bool; 4]| {
+        let [a, b, c, d] = q;
         let p = |i: u32| mesh.positions[i as usize];
-        if (p(a) - p(c)).norm_squared() <= (p(b) - p(d)).norm_squared() {
+        let ac = if end[0] || end[2] {
+            true
+        } else if end[1] || end[3] {
+            false
+        } else {
+            (p(a) - p(c)).norm_squared() <= (p(b) - p(d)).norm_squared()
+        };
+        if ac {
             mesh.triangles.push([a, b, c]);
             mesh.triangles.push([a, c, d]);
         } else {
@@ -377,17 +386,20 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         let (lo, hi) = (&ring_ids[r], &ring_ids[r + 1]);
         for k in 0..n_ring {
             let k1 = (k + 1) % n_ring;
-            let (a, b) = if r == 0 {
-                (lo[ridge_index(k)], lo[ridge_index(k1)])
+            let is_end = |j: usize| j == 0 || j == half_n;
+            let (a, b, ea, eb) = if r == 0 {
+                let (x, y) = (ridge_index(k), ridge_index(k1));
+                (lo[x], lo[y], is_end(x), is_end(y))
             } else {
-                (lo[k], lo[k1])
+                (lo[k], lo[k1], false, false)
             };
-            let (c, d) = if r + 1 == rings {
-                (hi[ridge_index(k1)], hi[ridge_index(k)])
+            let (c, d, ec, ed) = if r + 1 == rings {
+                let (x, y) = (ridge_index(k1), ridge_index(k));
+                (hi[x], hi[y], is_end(x), is_end(y))
             } else {
-                (hi[k1], hi[k])
+                (hi[k1], hi[k], false, false)
             };
-            quad(&mut mesh, a, b, c, d);
+            quad(&mut mesh, [a, b, c, d], [ea, eb, ec, ed]);
         }
     }
     // Outward orientation.
@@ -407,63 +419,106 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     Muscle { mesh, spheres }
 }
 
-/// A union of spheres with a uniform hash grid, as a distance function (exact outside).
+/// A union of spheres as a distance function (exact outside, capped at `reach`), with a
+/// dense grid of candidate lists: each cell lists the spheres whose surface comes within
+/// `reach` of it, so a query looks at one cell.
 pub(crate) struct SphereSet {
+    origin: P3,
     cell: f64,
-    reach: f64,
-    cells: std::collections::HashMap<(i64, i64, i64), Vec<u32>>,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    items: Vec<u32>,
     spheres: Vec<(P3, f64)>,
+    reach: f64,
+    bounds: Aabb,
+}
+
+impl std::fmt::Debug for SphereSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SphereSet({} spheres, reach {})", self.spheres.len(), self.reach)
+    }
 }
 
 impl SphereSet {
     /// Indexes `spheres`; queries farther than `reach` from every sphere return `reach`.
     pub fn new(spheres: Vec<(P3, f64)>, reach: f64) -> SphereSet {
-        let cell = reach.max(1e-4);
-        let mut cells: std::collections::HashMap<(i64, i64, i64), Vec<u32>> = Default::default();
-        for (i, (c, r)) in spheres.iter().enumerate() {
-            let lo = c - V3::repeat(*r);
-            let hi = c + V3::repeat(*r);
-            let (a, b) = (key(&lo, cell), key(&hi, cell));
-            for x in a.0..=b.0 {
-                for y in a.1..=b.1 {
-                    for z in a.2..=b.2 {
-                        cells.entry((x, y, z)).or_default().push(i as u32);
+        let mut bounds = Aabb::empty();
+        for (c, r) in &spheres {
+            bounds = bounds.union(&Aabb { min: c - V3::repeat(*r), max: c + V3::repeat(*r) });
+        }
+        let grid = bounds.expand(reach);
+        let ext = if grid.is_empty() { V3::zeros() } else { grid.max - grid.min };
+        let mut cell = (reach * 0.5).max(1e-4);
+        // Keep the grid below about four million cells.
+        while (ext.x / cell + 1.0) * (ext.y / cell + 1.0) * (ext.z / cell + 1.0) > 4.0e6 {
+            cell *= 1.5;
+        }
+        let dims = [
+            (ext.x / cell).ceil() as usize + 1,
+            (ext.y / cell).ceil() as usize + 1,
+            (ext.z / cell).ceil() as usize + 1,
+        ];
+        let origin = grid.min;
+        let total = dims[0] * dims[1] * dims[2];
+        let range = |c: &P3, r: f64| -> [(usize, usize); 3] {
+            let lo = c - V3::repeat(r + reach) - origin.coords;
+            let hi = c + V3::repeat(r + reach) - origin.coords;
+            let f = |x: f64, n: usize| ((x / cell).floor().max(0.0) as usize).min(n - 1);
+            [(f(lo.x, dims[0]), f(hi.x, dims[0])), (f(lo.y, dims[1]), f(hi.y, dims[1])), (f(lo.z, dims[2]), f(hi.z, dims[2]))]
+        };
+        let mut count = vec![0u32; total + 1];
+        for (c, r) in &spheres {
+            let [x, y, z] = range(&P3::from(c.coords), *r);
+            for i in x.0..=x.1 {
+                for j in y.0..=y.1 {
+                    for k in z.0..=z.1 {
+                        count[(i * dims[1] + j) * dims[2] + k + 1] += 1;
                     }
                 }
             }
         }
-        SphereSet { cell, reach, cells, spheres }
+        for i in 0..total {
+            count[i + 1] += count[i];
+        }
+        let start = count.clone();
+        let mut fill = count;
+        let mut items = vec![0u32; start[total] as usize];
+        for (s, (c, r)) in spheres.iter().enumerate() {
+            let [x, y, z] = range(&P3::from(c.coords), *r);
+            for i in x.0..=x.1 {
+                for j in y.0..=y.1 {
+                    for k in z.0..=z.1 {
+                        let cidx = (i * dims[1] + j) * dims[2] + k;
+                        items[fill[cidx] as usize] = s as u32;
+                        fill[cidx] += 1;
+                    }
+                }
+            }
+        }
+        SphereSet { origin, cell, dims, start, items, spheres, reach, bounds }
     }
 
     /// Bounds of the union.
     pub fn bounds(&self) -> Aabb {
-        let mut b = Aabb::empty();
-        for (c, r) in &self.spheres {
-            b = b.union(&Aabb { min: c - V3::repeat(*r), max: c + V3::repeat(*r) });
-        }
-        b
+        self.bounds
     }
 
     /// Distance to the union, capped at `reach`.
     pub fn eval(&self, p: &P3) -> f64 {
-        let k = key(p, self.cell);
+        let q = p - self.origin;
+        let idx = |x: f64, n: usize| -> Option<usize> {
+            let i = (x / self.cell).floor();
+            (i >= 0.0 && (i as usize) < n).then_some(i as usize)
+        };
+        let (Some(i), Some(j), Some(k)) = (idx(q.x, self.dims[0]), idx(q.y, self.dims[1]), idx(q.z, self.dims[2])) else {
+            return self.reach;
+        };
+        let c = (i * self.dims[1] + j) * self.dims[2] + k;
         let mut best = self.reach;
-        for x in k.0 - 1..=k.0 + 1 {
-            for y in k.1 - 1..=k.1 + 1 {
-                for z in k.2 - 1..=k.2 + 1 {
-                    if let Some(list) = self.cells.get(&(x, y, z)) {
-                        for &i in list {
-                            let (c, r) = self.spheres[i as usize];
-                            best = best.min((p - c).norm() - r);
-                        }
-                    }
-                }
-            }
+        for &s in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+            let (centre, r) = self.spheres[s as usize];
+            best = best.min((p - centre).norm() - r);
         }
         best
     }
-}
-
-fn key(p: &P3, cell: f64) -> (i64, i64, i64) {
-    ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64)
 }

@@ -21,7 +21,9 @@ pub enum VolumeError {
         loops: usize,
     },
     /// Some edges or vertices are shared by more than two faces or fans.
-    #[error("the surface is not manifold: {edges} non-manifold edges, {vertices} non-manifold vertices")]
+    #[error(
+        "the surface is not manifold: {edges} non-manifold edges, {vertices} non-manifold vertices"
+    )]
     NonManifold {
         /// Non-manifold edges.
         edges: usize,
@@ -29,7 +31,9 @@ pub enum VolumeError {
         vertices: usize,
     },
     /// Neighbouring faces disagree about which side is outside.
-    #[error("the surface is not consistently oriented: neighbouring faces disagree about which side is outside")]
+    #[error(
+        "the surface is not consistently oriented: neighbouring faces disagree about which side is outside"
+    )]
     InconsistentOrientation,
     /// The faces point inward (a component encloses a negative volume).
     #[error(

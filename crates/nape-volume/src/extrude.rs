@@ -20,14 +20,14 @@
 
 use std::collections::HashMap;
 
-use nape_mesh::SurfaceMesh;
 use nalgebra::Vector3;
+use nape_mesh::SurfaceMesh;
 use parry3d_f64::math::Vector as PVector;
 use parry3d_f64::query::{Ray, RayCast};
 use parry3d_f64::shape::TriMesh;
 use serde::Serialize;
 
-use crate::check::check_solid_surface;
+use crate::check::check_extrudable_surface;
 use crate::error::VolumeError;
 use crate::mesh::{Cell, CellKind, Point, VolumeMesh};
 use crate::quality::corner_scaled_jacobians;
@@ -45,8 +45,8 @@ pub struct ExtrudeOptions {
     /// The offset at a vertex is at most this fraction of the local thickness (the distance
     /// along the inward ray to the far side of the surface).
     pub max_thickness_fraction: f64,
-    /// Every corner's scaled Jacobian must be at least this (in (0, 1)); elements are relaxed
-    /// towards it and dropped if they cannot reach it.
+    /// Every corner's scaled Jacobian must be at least this (in (0, 1)); elements below it
+    /// after relaxation are dropped.
     pub min_scaled_jacobian: f64,
     /// Two triangles make a quad when each quad corner angle is within this many degrees of
     /// 90°.
@@ -66,8 +66,8 @@ impl Default for ExtrudeOptions {
             segments: 1,
             normal_angle_deg: 30.0,
             max_thickness_fraction: 0.45,
-            min_scaled_jacobian: 0.2,
-            quad_angle_tolerance_deg: 45.0,
+            min_scaled_jacobian: 0.1,
+            quad_angle_tolerance_deg: 60.0,
             relax_iterations: 30,
             target_elements: None,
             body: 0,
@@ -82,10 +82,16 @@ impl ExtrudeOptions {
             return bad(format!("offset must be positive, got {} m", self.offset_m));
         }
         if self.segments == 0 || self.segments > 64 {
-            return bad(format!("segments must be between 1 and 64, got {}", self.segments));
+            return bad(format!(
+                "segments must be between 1 and 64, got {}",
+                self.segments
+            ));
         }
         if !(self.normal_angle_deg > 0.0 && self.normal_angle_deg < 90.0) {
-            return bad(format!("normal angle must be in (0, 90) degrees, got {}", self.normal_angle_deg));
+            return bad(format!(
+                "normal angle must be in (0, 90) degrees, got {}",
+                self.normal_angle_deg
+            ));
         }
         if !(self.max_thickness_fraction > 0.0 && self.max_thickness_fraction < 1.0) {
             return bad(format!(
@@ -119,6 +125,9 @@ pub struct ExtrudeStats {
     pub input_triangles: usize,
     /// Triangles of the surface that was extruded (after decimation, if any).
     pub surface_triangles: usize,
+    /// Faces left out because they touch a self-intersection, a pinched (non-manifold)
+    /// vertex, or are degenerate.
+    pub excluded_faces: usize,
     /// Faces whose vertex normals passed the angle test.
     pub selected_faces: usize,
     /// Quads formed from pairs of selected triangles.
@@ -133,7 +142,10 @@ pub struct ExtrudeStats {
     pub relaxed_vertices: usize,
     /// Relaxation passes run.
     pub relax_passes: u32,
-    /// Elements dropped because no relaxation made them valid.
+    /// Elements dropped because their surface face alone is too poor (an extrusion straight
+    /// along the face normal would stay below the scaled-Jacobian threshold).
+    pub dropped_poor_faces: usize,
+    /// Elements dropped because relaxation did not lift them above the threshold.
     pub dropped_elements: usize,
     /// Smallest, mean and largest offset used, in metres.
     pub offset_min_m: f64,
@@ -161,48 +173,77 @@ pub struct ExtrudeOutcome {
 ///
 /// The surface must be a closed, manifold, outward-oriented, non-self-intersecting surface
 /// in metres (a `nape-clean` output); polygons are triangulated first.
-pub fn extrude(surface: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<ExtrudeOutcome, VolumeError> {
+pub fn extrude(
+    surface: &SurfaceMesh,
+    opts: &ExtrudeOptions,
+) -> Result<ExtrudeOutcome, VolumeError> {
     opts.validate()?;
-    check_solid_surface(surface)?;
     let tri = surface.triangulated();
+    let checked = check_extrudable_surface(&tri)?;
     let Some(target) = opts.target_elements else {
-        let (mesh, mut stats) = extrude_once(&tri, opts)?;
+        let (mesh, mut stats) = extrude_once(&tri, &checked.excluded, opts)?;
         stats.input_triangles = tri.face_count();
-        return Ok(ExtrudeOutcome { mesh, surface: tri, stats });
+        return Ok(ExtrudeOutcome {
+            mesh,
+            surface: tri,
+            stats,
+        });
     };
 
-    // Target mode: multiplicative search on the decimated triangle count.
+    // Target mode: multiplicative search on the decimated triangle count, keeping the level
+    // whose element count is nearest the target.
     let n = tri.face_count();
     let mut trials: Vec<(usize, usize)> = Vec::new();
     let mut best: Option<(usize, ExtrudeOutcome)> = None;
+    let mut last_error = None;
     let mut t = (target * 3).clamp(8, n);
-    for _ in 0..12 {
-        let candidate = if t >= n { Some(tri.clone()) } else { decimate(&tri, t) };
-        let Some(dec) = candidate else { break };
+    for _ in 0..16 {
+        let Some(dec) = (if t >= n {
+            Some(tri.clone())
+        } else {
+            decimate(&tri, t)
+        }) else {
+            trials.push((t, 0));
+            t = ((t as f64 * 1.15) as usize + 1).min(n);
+            continue;
+        };
         let tris = dec.face_count();
         if trials.iter().any(|&(s, _)| s == tris) {
             break;
         }
-        // A decimation level that breaks the surface (self-intersections, folds) is skipped.
-        let elements = match check_solid_surface(&dec).and_then(|_| extrude_once(&dec, opts)) {
+        // A decimation level that breaks the surface (opens or folds it) is skipped.
+        let result =
+            check_extrudable_surface(&dec).and_then(|c| extrude_once(&dec, &c.excluded, opts));
+        let elements = match result {
             Ok((mesh, stats)) => {
                 let e = mesh.cells.len();
                 let miss = e.abs_diff(target);
                 if best.as_ref().is_none_or(|(m, _)| miss < *m) {
-                    best = Some((miss, ExtrudeOutcome { mesh, surface: dec, stats }));
+                    best = Some((
+                        miss,
+                        ExtrudeOutcome {
+                            mesh,
+                            surface: dec,
+                            stats,
+                        },
+                    ));
                 }
                 e
             }
-            Err(_) => 0,
+            Err(e) => {
+                last_error = Some(e);
+                0
+            }
         };
         trials.push((tris, elements));
         if elements.abs_diff(target) * 50 <= target {
             break;
         }
         let next = if elements == 0 {
-            (tris as f64 * 1.3) as usize
+            (tris as f64 * 1.15) as usize + 1
         } else {
-            (tris as f64 * target as f64 / elements as f64).round() as usize
+            // Damped multiplicative step towards the target.
+            (tris as f64 * (target as f64 / elements as f64).powf(0.9)).round() as usize
         };
         let next = next.clamp(8, n);
         if next == t || (next >= n && t >= n) {
@@ -212,7 +253,10 @@ pub fn extrude(surface: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<ExtrudeOu
     }
     let (_, mut out) = best.ok_or_else(|| {
         VolumeError::Extrusion(format!(
-            "no decimation level of the {n}-triangle surface gave a valid extrusion"
+            "no decimation level of the {n}-triangle surface gave a valid extrusion{}",
+            last_error
+                .map(|e| format!(" (last: {e})"))
+                .unwrap_or_default()
         ))
     })?;
     out.stats.input_triangles = n;
@@ -220,34 +264,21 @@ pub fn extrude(surface: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<ExtrudeOu
     Ok(out)
 }
 
-/// Decimates a triangle surface to about `target` triangles with meshoptimizer's quadric
-/// simplifier (positions relative to the bounding-box centre for f32 precision). Returns
-/// `None` when nothing usable is left.
+/// Decimates a triangle surface to about `target` triangles the way `nape-clean` does:
+/// [`nape_mesh::clean::clean`] with only a decimation target set, so meshoptimizer's edge
+/// collapse is followed by the same repair pass (non-manifold fins and pinches, orientation).
+/// Returns `None` when the cleaning fails.
 pub fn decimate(tri: &SurfaceMesh, target: usize) -> Option<SurfaceMesh> {
-    let (lo, hi) = tri.bounds()?;
-    let c = nalgebra::center(&lo, &hi);
-    let verts: Vec<[f32; 3]> =
-        tri.positions.iter().map(|p| [(p.x - c.x) as f32, (p.y - c.y) as f32, (p.z - c.z) as f32]).collect();
-    let indices: Vec<u32> = tri.faces.iter().flat_map(|f| f.iter().copied()).collect();
-    let out = meshopt::simplify_decoder(
-        &indices,
-        &verts,
-        target * 3,
-        1.0,
-        meshopt::SimplifyOptions::None,
-        None,
-    );
-    if out.len() < 12 {
-        return None;
-    }
-    let group = tri.groups.first().map_or("surface", String::as_str);
-    let mut m = SurfaceMesh::from_triangles(
-        tri.positions.clone(),
-        out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]),
-        group,
-    );
-    m.remove_unused_vertices();
-    Some(m)
+    let profile = nape_mesh::clean::CleanProfile {
+        decimate: Some(nape_mesh::clean::DecimateTarget {
+            max_faces: Some(target.max(4)),
+            max_error_m: None,
+        }),
+        ..nape_mesh::clean::CleanProfile::default()
+    };
+    nape_mesh::clean::clean(tri, &profile)
+        .ok()
+        .map(|(m, _)| m.triangulated())
 }
 
 fn to_p(v: Vector3<f64>) -> PVector {
@@ -276,17 +307,28 @@ fn angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
 }
 
 /// The extrusion of one (already checked) triangle surface.
-fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh, ExtrudeStats), VolumeError> {
+fn extrude_once(
+    tri: &SurfaceMesh,
+    excluded: &[bool],
+    opts: &ExtrudeOptions,
+) -> Result<(VolumeMesh, ExtrudeStats), VolumeError> {
     let pos = &tri.positions;
     let faces: Vec<[u32; 3]> = tri.faces.iter().map(|f| [f[0], f[1], f[2]]).collect();
-    let mut stats = ExtrudeStats { surface_triangles: faces.len(), ..ExtrudeStats::default() };
+    let mut stats = ExtrudeStats {
+        surface_triangles: faces.len(),
+        excluded_faces: excluded.iter().filter(|&&e| e).count(),
+        ..ExtrudeStats::default()
+    };
 
     // Face normals and angle-weighted vertex normals.
     let face_normals: Vec<Vector3<f64>> = faces
         .iter()
         .map(|t| {
             let [a, b, c] = t.map(|i| pos[i as usize]);
-            (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or_else(Vector3::zeros)
+            (b - a)
+                .cross(&(c - a))
+                .try_normalize(0.0)
+                .unwrap_or_else(Vector3::zeros)
         })
         .collect();
     let mut vn = vec![Vector3::zeros(); pos.len()];
@@ -301,17 +343,22 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
             }
         }
     }
-    let vn: Vec<Vector3<f64>> =
-        vn.iter().map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros)).collect();
+    let vn: Vec<Vector3<f64>> = vn
+        .iter()
+        .map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros))
+        .collect();
 
     // Face selection.
     let limit = opts.normal_angle_deg;
     let selected: Vec<bool> = faces
         .iter()
         .zip(&face_normals)
-        .map(|(t, n)| {
-            n.norm() > 0.5
-                && t.iter().all(|&v| vn[v as usize].norm() > 0.5 && angle(&vn[v as usize], n) <= limit)
+        .zip(excluded)
+        .map(|((t, n), &skip)| {
+            !skip
+                && n.norm() > 0.5
+                && t.iter()
+                    .all(|&v| vn[v as usize].norm() > 0.5 && angle(&vn[v as usize], n) <= limit)
                 && (0..3).all(|k| angle(&vn[t[k] as usize], &vn[t[(k + 1) % 3] as usize]) <= limit)
         })
         .collect();
@@ -332,11 +379,15 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
         }
         for k in 0..3 {
             let (u, v, w1) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            let Some(&f2) = edge_faces.get(&(v, u)) else { continue };
+            let Some(&f2) = edge_faces.get(&(v, u)) else {
+                continue;
+            };
             if f2 <= f1 || !selected[f2] {
                 continue;
             }
-            let Some(&w2) = faces[f2].iter().find(|&&x| x != u && x != v) else { continue };
+            let Some(&w2) = faces[f2].iter().find(|&&x| x != u && x != v) else {
+                continue;
+            };
             if angle(&face_normals[f1], &face_normals[f2]) > limit {
                 continue;
             }
@@ -410,14 +461,22 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
     for q in &quads {
         if q.iter().all(|&v| depth[v as usize] > 0.0) {
             for layer in 0..n_seg {
-                protos.push(Proto { kind: CellKind::Hex8, verts: *q, layer });
+                protos.push(Proto {
+                    kind: CellKind::Hex8,
+                    verts: *q,
+                    layer,
+                });
             }
         }
     }
     for t in &singles {
         if t.iter().all(|&v| depth[v as usize] > 0.0) {
             for layer in 0..n_seg {
-                protos.push(Proto { kind: CellKind::Wedge6, verts: [t[0], t[1], t[2], u32::MAX], layer });
+                protos.push(Proto {
+                    kind: CellKind::Wedge6,
+                    verts: [t[0], t[1], t[2], u32::MAX],
+                    layer,
+                });
             }
         }
     }
@@ -465,13 +524,42 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
             .fold(f64::INFINITY, f64::min)
     };
 
-    // Relaxation.
+    // The best each element can do: its face extruded straight along the face normal.
+    // Faces too poor for the threshold are dropped up front; the others are relaxed towards
+    // 80 % of that best value (at least the threshold).
     let threshold = opts.min_scaled_jacobian;
+    let base_sj: Vec<f64> = protos
+        .iter()
+        .map(|p| {
+            let n = proto_normal(p);
+            let k = if p.kind == CellKind::Hex8 { 4 } else { 3 };
+            let h = p.verts[..k].iter().map(|&v| depth[v as usize]).sum::<f64>() / k as f64;
+            let outer: Vec<Point> = p.verts[..k].iter().map(|&v| pos[v as usize]).collect();
+            let inner: Vec<Point> = outer.iter().map(|q| q - n * h).collect();
+            let pts: Vec<Point> = if p.kind == CellKind::Hex8 {
+                inner.into_iter().chain(outer).collect()
+            } else {
+                outer.into_iter().chain(inner).collect()
+            };
+            corner_scaled_jacobians(p.kind, &pts)
+                .into_iter()
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let goal: Vec<f64> = base_sj.iter().map(|&b| (0.8 * b).max(threshold)).collect();
+    let alive: Vec<bool> = base_sj.iter().map(|&b| b >= threshold).collect();
+    stats.dropped_poor_faces = alive.iter().filter(|&&a| !a).count();
+    let min_depth: Vec<f64> = depth.iter().map(|d| 0.25 * d).collect();
+
+    // Relaxation: turn the rays of elements below their goal towards the element's normal
+    // and shorten them (never below a quarter of the first depth, never past the thickness
+    // cap), until every element reaches its goal or the passes run out.
     let mut relaxed = vec![false; pos.len()];
     let mut passes = 0;
     for _ in 0..opts.relax_iterations {
-        let bad: Vec<usize> =
-            (0..protos.len()).filter(|&i| !(min_sj(&protos[i], &dir, &depth) >= threshold)).collect();
+        let bad: Vec<usize> = (0..protos.len())
+            .filter(|&i| alive[i] && !(min_sj(&protos[i], &dir, &depth) >= goal[i]))
+            .collect();
         if bad.is_empty() {
             break;
         }
@@ -485,12 +573,14 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
                 *pull.entry(v).or_insert_with(Vector3::zeros) += n;
             }
         }
-        for (v, n) in pull {
+        let mut pulled: Vec<(u32, Vector3<f64>)> = pull.into_iter().collect();
+        pulled.sort_by_key(|e| e.0);
+        for (v, n) in pulled {
             let v = v as usize;
             relaxed[v] = true;
             let target = -n.try_normalize(0.0).unwrap_or(-dir[v]);
-            dir[v] = (dir[v] + target).try_normalize(0.0).unwrap_or(dir[v]);
-            depth[v] *= 0.85;
+            dir[v] = (dir[v] * 2.0 + target).try_normalize(0.0).unwrap_or(dir[v]);
+            depth[v] = (depth[v] * 0.9).max(min_depth[v]);
             if let Some(t) = thickness(&trimesh, &pos[v], &dir[v], skip) {
                 depth[v] = depth[v].min(opts.max_thickness_fraction * t);
             }
@@ -509,7 +599,10 @@ fn extrude_once(tri: &SurfaceMesh, opts: &ExtrudeOptions) -> Result<(VolumeMesh,
             (mesh.nodes.len() - 1) as u32
         })
     };
-    for p in &protos {
+    for (i, p) in protos.iter().enumerate() {
+        if !alive[i] {
+            continue;
+        }
         if !(min_sj(p, &dir, &depth) >= threshold) {
             stats.dropped_elements += 1;
             continue;
@@ -631,7 +724,11 @@ mod tests {
         assert_eq!(sum.elements.hexahedron, 6 * 36, "{:?}", out.stats);
         // Each hex is a quad of the face grid times 2.5 mm.
         let expected: f64 = 2.0 * 36.0 * (0.04 * 0.03 + 0.04 * 0.02 + 0.03 * 0.02) / 64.0 * 2.5e-3;
-        assert!((sum.volume_m3 - expected).abs() < 1e-12, "{} vs {expected}", sum.volume_m3);
+        assert!(
+            (sum.volume_m3 - expected).abs() < 1e-12,
+            "{} vs {expected}",
+            sum.volume_m3
+        );
         assert!((out.stats.offset_max_m - 2.5e-3).abs() < 1e-12);
         assert_eq!(out.stats.clamped_rays, 0);
     }
@@ -641,11 +738,19 @@ mod tests {
         // A 4 mm thin plate: a 2.5 mm offset would cross the middle, so it is clamped to
         // 45 % of the thickness (1.8 mm) and split into 3 layers.
         let s = box_surface(0.05, 0.05, 0.004, 10);
-        let opts = ExtrudeOptions { segments: 3, ..ExtrudeOptions::default() };
+        let opts = ExtrudeOptions {
+            segments: 3,
+            ..ExtrudeOptions::default()
+        };
         let out = extrude(&s, &opts).unwrap();
         assert!(out.stats.clamped_rays > 0);
-        assert!((out.stats.offset_min_m - 0.45 * 0.004).abs() < 1e-9, "{:?}", out.stats);
-        let regions: std::collections::BTreeSet<i32> = out.mesh.cells.iter().map(|c| c.region).collect();
+        assert!(
+            (out.stats.offset_min_m - 0.45 * 0.004).abs() < 1e-9,
+            "{:?}",
+            out.stats
+        );
+        let regions: std::collections::BTreeSet<i32> =
+            out.mesh.cells.iter().map(|c| c.region).collect();
         assert_eq!(regions.into_iter().collect::<Vec<_>>(), vec![0, 1, 2]);
         let sum = summarize(&out.mesh, &mesh_quality(&out.mesh));
         assert!(sum.min_scaled_jacobian >= 0.2);
@@ -653,13 +758,20 @@ mod tests {
         // (elements grown from the side faces lie within 2.5 mm of x or y = 0 or 50 mm).
         let mut capped = 0;
         for c in &out.mesh.cells {
-            let p: Vec<Point> = c.nodes().iter().map(|&i| out.mesh.nodes[i as usize]).collect();
+            let p: Vec<Point> = c
+                .nodes()
+                .iter()
+                .map(|&i| out.mesh.nodes[i as usize])
+                .collect();
             let on = |x: f64| x < 0.003 || x > 0.047;
             if p.iter().any(|q| on(q.x) || on(q.y)) {
                 continue;
             }
             capped += 1;
-            assert!(p.iter().all(|q| q.z < 0.002 - 1e-9) || p.iter().all(|q| q.z > 0.002 + 1e-9), "{p:?}");
+            assert!(
+                p.iter().all(|q| q.z < 0.002 - 1e-9) || p.iter().all(|q| q.z > 0.002 + 1e-9),
+                "{p:?}"
+            );
         }
         assert!(capped > 0);
     }
@@ -669,14 +781,25 @@ mod tests {
         let s = crate::tet::tests::sphere(0.015, 24, 48);
         let out = extrude(&s, &ExtrudeOptions::default()).unwrap();
         let sum = summarize(&out.mesh, &mesh_quality(&out.mesh));
-        assert!(sum.min_scaled_jacobian >= 0.2, "{sum:?}");
-        assert!(sum.elements.total > 500);
+        // The pole triangles have 7.5° corners: their wedges score sin 7.5° / sin 60° = 0.15.
+        assert!(sum.min_scaled_jacobian >= 0.1, "{sum:?}");
+        assert!(
+            sum.elements.hexahedron > 900 && sum.elements.wedge <= 96,
+            "{sum:?}"
+        );
         assert!(sum.inverted_elements == 0);
 
-        let opts = ExtrudeOptions { target_elements: Some(150), ..ExtrudeOptions::default() };
+        let opts = ExtrudeOptions {
+            target_elements: Some(150),
+            ..ExtrudeOptions::default()
+        };
         let out = extrude(&s, &opts).unwrap();
         let e = out.mesh.cells.len();
-        assert!(e.abs_diff(150) <= 30, "{e} elements, trials {:?}", out.stats.decimation_trials);
+        assert!(
+            e.abs_diff(150) <= 30,
+            "{e} elements, trials {:?}",
+            out.stats.decimation_trials
+        );
         assert!(out.stats.surface_triangles < s.face_count());
     }
 
@@ -684,12 +807,27 @@ mod tests {
     fn bad_options_are_refused() {
         let s = box_surface(0.01, 0.01, 0.01, 2);
         for o in [
-            ExtrudeOptions { offset_m: 0.0, ..ExtrudeOptions::default() },
-            ExtrudeOptions { segments: 0, ..ExtrudeOptions::default() },
-            ExtrudeOptions { normal_angle_deg: 95.0, ..ExtrudeOptions::default() },
-            ExtrudeOptions { max_thickness_fraction: 1.0, ..ExtrudeOptions::default() },
+            ExtrudeOptions {
+                offset_m: 0.0,
+                ..ExtrudeOptions::default()
+            },
+            ExtrudeOptions {
+                segments: 0,
+                ..ExtrudeOptions::default()
+            },
+            ExtrudeOptions {
+                normal_angle_deg: 95.0,
+                ..ExtrudeOptions::default()
+            },
+            ExtrudeOptions {
+                max_thickness_fraction: 1.0,
+                ..ExtrudeOptions::default()
+            },
         ] {
-            assert!(matches!(extrude(&s, &o), Err(VolumeError::InvalidOption(_))));
+            assert!(matches!(
+                extrude(&s, &o),
+                Err(VolumeError::InvalidOption(_))
+            ));
         }
     }
 }

@@ -39,7 +39,14 @@ fn body_name(mesh: &VolumeMesh, body: i32) -> String {
 }
 
 fn bounds(points: impl Iterator<Item = Point>) -> [f64; 6] {
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::INFINITY, -f64::INFINITY, -f64::INFINITY, -f64::INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        -f64::INFINITY,
+        -f64::INFINITY,
+        -f64::INFINITY,
+    ];
     for p in points {
         for k in 0..3 {
             b[k] = b[k].min(p[k]);
@@ -64,7 +71,11 @@ pub fn write_msh<W: Write>(mut out: W, mesh: &VolumeMesh) -> std::io::Result<()>
     for (f, ci) in &boundary {
         faces_of.entry(mesh.cells[*ci].body).or_default().push(f);
     }
-    let tags: Vec<(i32, usize)> = bodies.keys().enumerate().map(|(k, &b)| (b, k + 1)).collect();
+    let tags: Vec<(i32, usize)> = bodies
+        .keys()
+        .enumerate()
+        .map(|(k, &b)| (b, k + 1))
+        .collect();
 
     s.push_str("$PhysicalNames\n");
     let _ = writeln!(s, "{}", 2 * tags.len());
@@ -78,15 +89,31 @@ pub fn write_msh<W: Write>(mut out: W, mesh: &VolumeMesh) -> std::io::Result<()>
     let _ = writeln!(s, "0 0 {} {}", tags.len(), tags.len());
     for &(b, t) in &tags {
         let faces = faces_of.get(&b).map(Vec::as_slice).unwrap_or(&[]);
-        let bb = bounds(faces.iter().flat_map(|f| f.iter()).map(|&i| mesh.nodes[i as usize]));
-        let _ = writeln!(s, "{t} {:e} {:e} {:e} {:e} {:e} {:e} 1 {t} 0", bb[0], bb[1], bb[2], bb[3], bb[4], bb[5]);
+        let bb = bounds(
+            faces
+                .iter()
+                .flat_map(|f| f.iter())
+                .map(|&i| mesh.nodes[i as usize]),
+        );
+        let _ = writeln!(
+            s,
+            "{t} {:e} {:e} {:e} {:e} {:e} {:e} 1 {t} 0",
+            bb[0], bb[1], bb[2], bb[3], bb[4], bb[5]
+        );
     }
     for &(b, t) in &tags {
         let cells = &bodies[&b];
         let bb = bounds(
-            cells.iter().flat_map(|&ci| mesh.cells[ci].nodes().to_vec()).map(|i| mesh.nodes[i as usize]),
+            cells
+                .iter()
+                .flat_map(|&ci| mesh.cells[ci].nodes().to_vec())
+                .map(|i| mesh.nodes[i as usize]),
         );
-        let _ = writeln!(s, "{t} {:e} {:e} {:e} {:e} {:e} {:e} 1 {t} 1 {t}", bb[0], bb[1], bb[2], bb[3], bb[4], bb[5]);
+        let _ = writeln!(
+            s,
+            "{t} {:e} {:e} {:e} {:e} {:e} {:e} 1 {t} 1 {t}",
+            bb[0], bb[1], bb[2], bb[3], bb[4], bb[5]
+        );
     }
     s.push_str("$EndEntities\n");
 
@@ -109,8 +136,11 @@ pub fn write_msh<W: Write>(mut out: W, mesh: &VolumeMesh) -> std::io::Result<()>
     for &(b, t) in &tags {
         let faces = faces_of.get(&b).map(Vec::as_slice).unwrap_or(&[]);
         for (len, ty) in [(3usize, 2u32), (4, 3)] {
-            let list: Vec<Vec<u32>> =
-                faces.iter().filter(|f| f.len() == len).map(|f| f.to_vec()).collect();
+            let list: Vec<Vec<u32>> = faces
+                .iter()
+                .filter(|f| f.len() == len)
+                .map(|f| f.to_vec())
+                .collect();
             if !list.is_empty() {
                 blocks.push((2, t, ty, list));
             }

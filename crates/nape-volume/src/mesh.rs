@@ -54,9 +54,13 @@ impl CellKind {
     pub fn faces(self) -> &'static [&'static [usize]] {
         match self {
             CellKind::Tet4 => &[&[0, 2, 1], &[0, 1, 3], &[1, 2, 3], &[0, 3, 2]],
-            CellKind::Wedge6 => {
-                &[&[0, 1, 2], &[3, 5, 4], &[0, 3, 4, 1], &[1, 4, 5, 2], &[2, 5, 3, 0]]
-            }
+            CellKind::Wedge6 => &[
+                &[0, 1, 2],
+                &[3, 5, 4],
+                &[0, 3, 4, 1],
+                &[1, 4, 5, 2],
+                &[2, 5, 3, 0],
+            ],
             CellKind::Hex8 => &[
                 &[0, 3, 2, 1],
                 &[4, 5, 6, 7],
@@ -72,9 +76,17 @@ impl CellKind {
     pub fn edges(self) -> &'static [[usize; 2]] {
         match self {
             CellKind::Tet4 => &[[0, 1], [1, 2], [2, 0], [0, 3], [1, 3], [2, 3]],
-            CellKind::Wedge6 => {
-                &[[0, 1], [1, 2], [2, 0], [3, 4], [4, 5], [5, 3], [0, 3], [1, 4], [2, 5]]
-            }
+            CellKind::Wedge6 => &[
+                [0, 1],
+                [1, 2],
+                [2, 0],
+                [3, 4],
+                [4, 5],
+                [5, 3],
+                [0, 3],
+                [1, 4],
+                [2, 5],
+            ],
             CellKind::Hex8 => &[
                 [0, 1],
                 [1, 2],
@@ -117,7 +129,12 @@ impl Cell {
         }
         let mut n = [0u32; 8];
         n[..nodes.len()].copy_from_slice(nodes);
-        Some(Cell { kind, nodes: n, region, body })
+        Some(Cell {
+            kind,
+            nodes: n,
+            region,
+            body,
+        })
     }
 
     /// The used node indices.
@@ -169,12 +186,19 @@ impl VolumeMesh {
 
     /// The positions of a cell's nodes.
     pub fn cell_points(&self, cell: &Cell) -> Vec<Point> {
-        cell.nodes().iter().map(|&i| self.nodes[i as usize]).collect()
+        cell.nodes()
+            .iter()
+            .map(|&i| self.nodes[i as usize])
+            .collect()
     }
 
     /// Checks finiteness, index ranges and repeated nodes.
     pub fn check(&self) -> Result<(), VolumeMeshDefect> {
-        if let Some(i) = self.nodes.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        if let Some(i) = self
+            .nodes
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
             return Err(VolumeMeshDefect::NonFinite(i));
         }
         if self.cells.is_empty() {
@@ -208,11 +232,16 @@ impl VolumeMesh {
                 let face: Vec<u32> = f.iter().map(|&l| c.nodes[l]).collect();
                 let mut key = face.clone();
                 key.sort_unstable();
-                seen.entry(key).and_modify(|e| e.0 += 1).or_insert((1, face, ci));
+                seen.entry(key)
+                    .and_modify(|e| e.0 += 1)
+                    .or_insert((1, face, ci));
             }
         }
-        let mut out: Vec<(Vec<u32>, usize)> =
-            seen.into_values().filter(|e| e.0 == 1).map(|(_, f, c)| (f, c)).collect();
+        let mut out: Vec<(Vec<u32>, usize)> = seen
+            .into_values()
+            .filter(|e| e.0 == 1)
+            .map(|(_, f, c)| (f, c))
+            .collect();
         out.sort_by(|a, b| a.1.cmp(&b.1).then_with(|| a.0.cmp(&b.0)));
         out
     }
@@ -257,7 +286,8 @@ impl VolumeMesh {
             self.cells.push(c);
         }
         if self.body_names.len() < other.body_names.len() {
-            self.body_names.resize(other.body_names.len(), String::new());
+            self.body_names
+                .resize(other.body_names.len(), String::new());
         }
         for (i, n) in other.body_names.iter().enumerate() {
             if self.body_names[i].is_empty() {
@@ -287,7 +317,11 @@ pub(crate) mod tests {
         .map(|p| Point::new(p[0], p[1], p[2]))
         .collect();
         let cell = Cell::new(CellKind::Hex8, &[0, 1, 2, 3, 4, 5, 6, 7], 0, 0);
-        VolumeMesh { nodes, cells: cell.into_iter().collect(), body_names: vec![] }
+        VolumeMesh {
+            nodes,
+            cells: cell.into_iter().collect(),
+            body_names: vec![],
+        }
     }
 
     #[test]
@@ -300,8 +334,14 @@ pub(crate) mod tests {
         for (f, _) in faces {
             let p: Vec<Point> = f.iter().map(|&i| m.nodes[i as usize]).collect();
             let n = (p[1] - p[0]).cross(&(p[3] - p[0]));
-            let c = p.iter().fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords) / 4.0;
-            assert!(n.dot(&(c - centre.coords)) > 0.0, "face {f:?} points inward");
+            let c = p
+                .iter()
+                .fold(nalgebra::Vector3::zeros(), |s, q| s + q.coords)
+                / 4.0;
+            assert!(
+                n.dot(&(c - centre.coords)) > 0.0,
+                "face {f:?} points inward"
+            );
         }
     }
 
@@ -312,7 +352,8 @@ pub(crate) mod tests {
             let p = m.nodes[i + 4];
             m.nodes.push(Point::new(p.x, p.y, 2.0));
         }
-        m.cells.extend(Cell::new(CellKind::Hex8, &[4, 5, 6, 7, 8, 9, 10, 11], 1, 0));
+        m.cells
+            .extend(Cell::new(CellKind::Hex8, &[4, 5, 6, 7, 8, 9, 10, 11], 1, 0));
         assert_eq!(m.boundary_faces().len(), 10);
         m.cells[1].nodes[2] = 4;
         assert_eq!(m.check(), Err(VolumeMeshDefect::RepeatedNode(1)));

@@ -108,7 +108,11 @@ pub fn cell_volume(kind: CellKind, p: &[Point]) -> f64 {
             // Degree-2 triangle rule (weights 1/6 each on the reference triangle of area
             // 1/2) times the 2-point Gauss rule along the prism axis.
             let g = 0.5 / 3f64.sqrt();
-            let tri = [(1.0 / 6.0, 1.0 / 6.0), (2.0 / 3.0, 1.0 / 6.0), (1.0 / 6.0, 2.0 / 3.0)];
+            let tri = [
+                (1.0 / 6.0, 1.0 / 6.0),
+                (2.0 / 3.0, 1.0 / 6.0),
+                (1.0 / 6.0, 2.0 / 3.0),
+            ];
             let mut v = 0.0;
             for &(r, s) in &tri {
                 for &t in &[0.5 - g, 0.5 + g] {
@@ -160,14 +164,22 @@ fn tet_circumradius(p: &[Point]) -> f64 {
     if d == 0.0 {
         return f64::INFINITY;
     }
-    let num = a.norm_squared() * b.cross(&c) + b.norm_squared() * c.cross(&a)
+    let num = a.norm_squared() * b.cross(&c)
+        + b.norm_squared() * c.cross(&a)
         + c.norm_squared() * a.cross(&b);
     num.norm() / d.abs()
 }
 
 /// The six dihedral angles of a tet in degrees (one per edge).
 pub fn tet_dihedral_angles_deg(p: &[Point]) -> [f64; 6] {
-    let pairs = [[0, 1, 2, 3], [0, 2, 1, 3], [0, 3, 1, 2], [1, 2, 0, 3], [1, 3, 0, 2], [2, 3, 0, 1]];
+    let pairs = [
+        [0, 1, 2, 3],
+        [0, 2, 1, 3],
+        [0, 3, 1, 2],
+        [1, 2, 0, 3],
+        [1, 3, 0, 2],
+        [2, 3, 0, 1],
+    ];
     pairs.map(|[i, j, k, l]| {
         let e = p[j] - p[i];
         let e2 = e.norm_squared();
@@ -189,7 +201,9 @@ pub fn tet_dihedral_angles_deg(p: &[Point]) -> [f64; 6] {
 
 /// Quality of one cell given its node positions in VTK order.
 pub fn quality_of(kind: CellKind, p: &[Point]) -> CellQuality {
-    let sj = corner_scaled_jacobians(kind, p).into_iter().fold(f64::INFINITY, f64::min);
+    let sj = corner_scaled_jacobians(kind, p)
+        .into_iter()
+        .fold(f64::INFINITY, f64::min);
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for &[a, b] in kind.edges() {
         let l = (p[b] - p[a]).norm();
@@ -198,7 +212,11 @@ pub fn quality_of(kind: CellKind, p: &[Point]) -> CellQuality {
     }
     let aspect_ratio = if lo > 0.0 { hi / lo } else { f64::INFINITY };
     let (radius_edge, min_d, max_d) = if kind == CellKind::Tet4 {
-        let re = if lo > 0.0 { tet_circumradius(p) / lo } else { f64::INFINITY };
+        let re = if lo > 0.0 {
+            tet_circumradius(p) / lo
+        } else {
+            f64::INFINITY
+        };
         let d = tet_dihedral_angles_deg(p);
         (
             Some(re),
@@ -246,7 +264,13 @@ pub struct Histogram {
 impl Histogram {
     /// A histogram of `values` with `bins` bins over `[lo, hi)`.
     pub fn new(values: impl IntoIterator<Item = f64>, lo: f64, hi: f64, bins: usize) -> Self {
-        let mut h = Histogram { lo, hi, counts: vec![0; bins.max(1)], below: 0, above: 0 };
+        let mut h = Histogram {
+            lo,
+            hi,
+            counts: vec![0; bins.max(1)],
+            below: 0,
+            above: 0,
+        };
         let n = h.counts.len();
         let w = (hi - lo) / n as f64;
         for v in values {
@@ -289,7 +313,11 @@ impl Stats {
             sum += v;
             n += 1;
         }
-        (n > 0).then(|| Stats { min, max, mean: sum / n as f64 })
+        (n > 0).then(|| Stats {
+            min,
+            max,
+            mean: sum / n as f64,
+        })
     }
 }
 
@@ -377,9 +405,17 @@ pub fn summarize(mesh: &VolumeMesh, q: &[CellQuality]) -> QualitySummary {
     let re = Stats::of(q.iter().filter_map(|c| c.radius_edge));
     let dmin = Stats::of(q.iter().filter_map(|c| c.min_dihedral_deg));
     let dmax = Stats::of(q.iter().filter_map(|c| c.max_dihedral_deg));
-    let tets: Vec<&Cell> = mesh.cells.iter().filter(|c| c.kind == CellKind::Tet4).collect();
+    let tets: Vec<&Cell> = mesh
+        .cells
+        .iter()
+        .filter(|c| c.kind == CellKind::Tet4)
+        .collect();
     let (vlo, vhi) = vol.map_or((0.0, 1.0), |s| (s.min, s.max));
-    let vhi_open = if vhi > vlo { vhi + (vhi - vlo) * 1e-9 } else { vlo.abs().max(1e-30) * 2.0 };
+    let vhi_open = if vhi > vlo {
+        vhi + (vhi - vlo) * 1e-9
+    } else {
+        vlo.abs().max(1e-30) * 2.0
+    };
     QualitySummary {
         elements: ElementCounts::of(mesh),
         nodes: mesh.nodes.len(),
@@ -407,7 +443,8 @@ pub fn summarize(mesh: &VolumeMesh, q: &[CellQuality]) -> QualitySummary {
                 .then(|| Histogram::new(q.iter().filter_map(|c| c.radius_edge), 0.6, 2.6, 10)),
             dihedral_deg: (!tets.is_empty()).then(|| {
                 Histogram::new(
-                    tets.iter().flat_map(|c| tet_dihedral_angles_deg(&mesh.cell_points(c))),
+                    tets.iter()
+                        .flat_map(|c| tet_dihedral_angles_deg(&mesh.cell_points(c))),
                     0.0,
                     180.0,
                     18,
@@ -492,7 +529,11 @@ mod tests {
         // Swapping top and bottom inverts everything.
         let mut inv = cube();
         inv.rotate_left(4);
-        assert!(corner_scaled_jacobians(CellKind::Hex8, &inv).iter().all(|&s| s < 0.0));
+        assert!(
+            corner_scaled_jacobians(CellKind::Hex8, &inv)
+                .iter()
+                .all(|&s| s < 0.0)
+        );
         assert!(cell_volume(CellKind::Hex8, &inv) < 0.0);
     }
 
@@ -530,8 +571,17 @@ mod tests {
 
     #[test]
     fn sliver_tet_has_small_dihedral_and_large_radius_edge() {
-        let t = pts(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.01]]);
-        let t = if cell_volume(CellKind::Tet4, &t) < 0.0 { vec![t[0], t[2], t[1], t[3]] } else { t };
+        let t = pts(&[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.01],
+        ]);
+        let t = if cell_volume(CellKind::Tet4, &t) < 0.0 {
+            vec![t[0], t[2], t[1], t[3]]
+        } else {
+            t
+        };
         let q = quality_of(CellKind::Tet4, &t);
         assert!(q.min_dihedral_deg.unwrap() < 3.0);
         assert!(q.max_dihedral_deg.unwrap() > 170.0);

@@ -77,7 +77,9 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
     if let Some(v) = opts.max_volume_m3
         && !(v.is_finite() && v > 0.0)
     {
-        return Err(VolumeError::InvalidOption(format!("max volume must be positive, got {v}")));
+        return Err(VolumeError::InvalidOption(format!(
+            "max volume must be positive, got {v}"
+        )));
     }
     if let Some(r) = opts.radius_edge
         && !(r.is_finite() && r >= 1.0)
@@ -88,7 +90,9 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
     }
     let quality = check_solid_surface(surface)?;
     let tri = surface.triangulated();
-    let (lo, hi) = tri.bounds().ok_or(VolumeError::Defect(nape_mesh::MeshDefect::Empty))?;
+    let (lo, hi) = tri
+        .bounds()
+        .ok_or(VolumeError::Defect(nape_mesh::MeshDefect::Empty))?;
     let centre = nalgebra::center(&lo, &hi);
     let diag = (hi - lo).norm();
     if !(diag > 0.0) {
@@ -137,7 +141,9 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
             n.swap(1, 2);
         }
         if v == 0.0 || !v.is_finite() {
-            return Err(VolumeError::BadTetgenOutput(format!("tetrahedron {ti} is flat")));
+            return Err(VolumeError::BadTetgenOutput(format!(
+                "tetrahedron {ti} is flat"
+            )));
         }
         let region = if out.attributes_per_tet > 0 {
             out.tet_attributes[ti * out.attributes_per_tet] as i32
@@ -148,10 +154,20 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
             .ok_or_else(|| VolumeError::BadTetgenOutput("wrong node count".into()))?;
         cells.push(cell);
     }
-    let mut mesh = VolumeMesh { nodes, cells, body_names: Vec::new() };
+    let mut mesh = VolumeMesh {
+        nodes,
+        cells,
+        body_names: Vec::new(),
+    };
     mesh.remove_unused_nodes();
-    mesh.check().map_err(|e| VolumeError::BadTetgenOutput(e.to_string()))?;
-    Ok(TetOutcome { mesh, surface: quality, switches: switches.to_switch_string(), scale })
+    mesh.check()
+        .map_err(|e| VolumeError::BadTetgenOutput(e.to_string()))?;
+    Ok(TetOutcome {
+        mesh,
+        surface: quality,
+        switches: switches.to_switch_string(),
+        scale,
+    })
 }
 
 #[cfg(test)]
@@ -167,7 +183,11 @@ pub(crate) mod tests {
             let th = std::f64::consts::PI * i as f64 / rings as f64;
             for j in 0..segments {
                 let ph = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
-                pos.push(SPoint::new(r * th.sin() * ph.cos(), r * th.sin() * ph.sin(), r * th.cos()));
+                pos.push(SPoint::new(
+                    r * th.sin() * ph.cos(),
+                    r * th.sin() * ph.sin(),
+                    r * th.cos(),
+                ));
             }
         }
         pos.push(SPoint::new(0.0, 0.0, -r));
@@ -185,7 +205,11 @@ pub(crate) mod tests {
             }
         }
         for j in 0..s {
-            tris.push([south, ring(rings as u32 - 2, j + 1), ring(rings as u32 - 2, j)]);
+            tris.push([
+                south,
+                ring(rings as u32 - 2, j + 1),
+                ring(rings as u32 - 2, j),
+            ]);
         }
         SurfaceMesh::from_triangles(pos, tris, "sphere")
     }
@@ -197,13 +221,20 @@ pub(crate) mod tests {
         for p in &mut s.positions {
             p.coords += nalgebra::Vector3::new(0.1, -0.2, 1.4);
         }
-        let opts = TetOptions { max_volume_m3: Some(1e-7), ..TetOptions::default() };
+        let opts = TetOptions {
+            max_volume_m3: Some(1e-7),
+            ..TetOptions::default()
+        };
         let out = tetrahedralize(&s, &opts).unwrap();
         let q = mesh_quality(&out.mesh);
         let sum = summarize(&out.mesh, &q);
         let rel = (sum.volume_m3 - out.surface.volume_m3).abs() / out.surface.volume_m3;
         assert!(rel < 1e-9, "volume off by {rel}");
-        assert!(sum.max_volume_m3 <= 1e-7 * (1.0 + 1e-9), "{}", sum.max_volume_m3);
+        assert!(
+            sum.max_volume_m3 <= 1e-7 * (1.0 + 1e-9),
+            "{}",
+            sum.max_volume_m3
+        );
         assert!(sum.min_scaled_jacobian > 0.0);
         assert!(sum.max_radius_edge.unwrap() < 4.0);
         // -Y keeps the surface: the boundary is exactly the input triangles.

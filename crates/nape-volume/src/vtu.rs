@@ -54,12 +54,20 @@ pub struct DataArray {
 impl DataArray {
     /// A scalar float array.
     pub fn scalars(name: &str, values: Vec<f64>) -> Self {
-        DataArray { name: name.into(), components: 1, values: DataValues::F64(values) }
+        DataArray {
+            name: name.into(),
+            components: 1,
+            values: DataValues::F64(values),
+        }
     }
 
     /// A scalar integer array.
     pub fn ints(name: &str, values: Vec<i32>) -> Self {
-        DataArray { name: name.into(), components: 1, values: DataValues::I32(values) }
+        DataArray {
+            name: name.into(),
+            components: 1,
+            values: DataValues::I32(values),
+        }
     }
 }
 
@@ -82,7 +90,10 @@ impl VtuData {
             DataArray::ints("body", mesh.cells.iter().map(|c| c.body).collect()),
         ];
         if let Some(q) = quality {
-            cell_data.push(DataArray::scalars("volume", q.iter().map(|c| c.volume_m3).collect()));
+            cell_data.push(DataArray::scalars(
+                "volume",
+                q.iter().map(|c| c.volume_m3).collect(),
+            ));
             cell_data.push(DataArray::scalars(
                 "min_scaled_jacobian",
                 q.iter().map(|c| c.min_scaled_jacobian).collect(),
@@ -94,11 +105,20 @@ impl VtuData {
             if !q.is_empty() && q.iter().all(|c| c.radius_edge.is_some()) {
                 let f = |g: fn(&CellQuality) -> Option<f64>| q.iter().filter_map(g).collect();
                 cell_data.push(DataArray::scalars("radius_edge", f(|c| c.radius_edge)));
-                cell_data.push(DataArray::scalars("min_dihedral_deg", f(|c| c.min_dihedral_deg)));
-                cell_data.push(DataArray::scalars("max_dihedral_deg", f(|c| c.max_dihedral_deg)));
+                cell_data.push(DataArray::scalars(
+                    "min_dihedral_deg",
+                    f(|c| c.min_dihedral_deg),
+                ));
+                cell_data.push(DataArray::scalars(
+                    "max_dihedral_deg",
+                    f(|c| c.max_dihedral_deg),
+                ));
             }
         }
-        VtuData { point_data: Vec::new(), cell_data }
+        VtuData {
+            point_data: Vec::new(),
+            cell_data,
+        }
     }
 }
 
@@ -208,13 +228,15 @@ impl Writer {
                 let mut block = (data.len() as u64).to_le_bytes().to_vec();
                 block.extend_from_slice(&data);
                 self.xml.push_str(">\n");
-                self.xml.push_str(&base64::engine::general_purpose::STANDARD.encode(&block));
+                self.xml
+                    .push_str(&base64::engine::general_purpose::STANDARD.encode(&block));
                 self.xml.push_str("\n</DataArray>\n");
             }
             VtuEncoding::RawAppended => {
                 let data = values.bytes();
                 let _ = writeln!(self.xml, " offset=\"{}\"/>", self.appended.len());
-                self.appended.extend_from_slice(&(data.len() as u64).to_le_bytes());
+                self.appended
+                    .extend_from_slice(&(data.len() as u64).to_le_bytes());
                 self.appended.extend_from_slice(&data);
             }
         }
@@ -256,7 +278,11 @@ pub fn write_vtu<W: Write>(
     for a in &data.cell_data {
         check_array(a, mesh.cells.len())?;
     }
-    let mut w = Writer { xml: String::new(), appended: Vec::new(), encoding };
+    let mut w = Writer {
+        xml: String::new(),
+        appended: Vec::new(),
+        encoding,
+    };
     w.xml.push_str("<?xml version=\"1.0\"?>\n");
     w.xml.push_str(
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n",
@@ -284,8 +310,11 @@ pub fn write_vtu<W: Write>(
     w.xml.push_str("<Points>\n");
     w.array("Points", 3, &Values::F64(&coords));
     w.xml.push_str("</Points>\n<Cells>\n");
-    let connectivity: Vec<i64> =
-        mesh.cells.iter().flat_map(|c| c.nodes().iter().map(|&i| i64::from(i))).collect();
+    let connectivity: Vec<i64> = mesh
+        .cells
+        .iter()
+        .flat_map(|c| c.nodes().iter().map(|&i| i64::from(i)))
+        .collect();
     let mut offsets = Vec::with_capacity(mesh.cells.len());
     let mut end = 0i64;
     for c in &mesh.cells {
@@ -316,7 +345,10 @@ mod tests {
     fn as_text(m: &VolumeMesh, e: VtuEncoding) -> Vec<u8> {
         let mut buf = Vec::new();
         let data = VtuData {
-            point_data: vec![DataArray::scalars("x", m.nodes.iter().map(|p| p.x).collect())],
+            point_data: vec![DataArray::scalars(
+                "x",
+                m.nodes.iter().map(|p| p.x).collect(),
+            )],
             cell_data: VtuData::standard(m, None).cell_data,
         };
         write_vtu(&mut buf, m, &data, e).unwrap();
@@ -338,7 +370,9 @@ mod tests {
         let start = text.find("Name=\"types\"").unwrap();
         let body = &text[start..];
         let b64 = body.split('\n').nth(1).unwrap();
-        let bytes = base64::engine::general_purpose::STANDARD.decode(b64).unwrap();
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(b64)
+            .unwrap();
         assert_eq!(&bytes[..8], &1u64.to_le_bytes());
         assert_eq!(bytes[8], 12);
     }
@@ -364,12 +398,25 @@ mod tests {
     #[test]
     fn wrong_lengths_and_names_are_rejected() {
         let m = unit_hex();
-        let data = VtuData { point_data: vec![DataArray::scalars("x", vec![1.0])], ..Default::default() };
+        let data = VtuData {
+            point_data: vec![DataArray::scalars("x", vec![1.0])],
+            ..Default::default()
+        };
         assert!(matches!(
             write_vtu(Vec::new(), &m, &data, VtuEncoding::Ascii),
-            Err(VtuError::LengthMismatch { expected: 8, got: 1, .. })
+            Err(VtuError::LengthMismatch {
+                expected: 8,
+                got: 1,
+                ..
+            })
         ));
-        let data = VtuData { cell_data: vec![DataArray::ints("a\"b", vec![1])], ..Default::default() };
-        assert!(matches!(write_vtu(Vec::new(), &m, &data, VtuEncoding::Ascii), Err(VtuError::BadName(_))));
+        let data = VtuData {
+            cell_data: vec![DataArray::ints("a\"b", vec![1])],
+            ..Default::default()
+        };
+        assert!(matches!(
+            write_vtu(Vec::new(), &m, &data, VtuEncoding::Ascii),
+            Err(VtuError::BadName(_))
+        ));
     }
 }

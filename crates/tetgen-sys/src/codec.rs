@@ -41,8 +41,14 @@ fn corrupt(what: &str) -> TetgenError {
 
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize) -> Result<&'a [u8], TetgenError> {
-        let end = self.pos.checked_add(n).ok_or_else(|| corrupt("length overflow"))?;
-        let s = self.bytes.get(self.pos..end).ok_or_else(|| corrupt("truncated"))?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .ok_or_else(|| corrupt("length overflow"))?;
+        let s = self
+            .bytes
+            .get(self.pos..end)
+            .ok_or_else(|| corrupt("truncated"))?;
         self.pos = end;
         Ok(s)
     }
@@ -71,7 +77,9 @@ impl<'a> Reader<'a> {
     fn count(&mut self, item_bytes: usize) -> Result<usize, TetgenError> {
         let n = usize::try_from(u64::from_le_bytes(self.array()?))
             .map_err(|_| corrupt("count too large"))?;
-        let need = n.checked_mul(item_bytes).ok_or_else(|| corrupt("count too large"))?;
+        let need = n
+            .checked_mul(item_bytes)
+            .ok_or_else(|| corrupt("count too large"))?;
         if need > self.bytes.len() - self.pos {
             return Err(corrupt("count exceeds the file"));
         }
@@ -96,13 +104,17 @@ impl<'a> Reader<'a> {
 
 /// Serialises the worker's input.
 pub(crate) fn encode_input(plc: &Plc, sw: &Switches) -> Vec<u8> {
-    let mut w = Writer(Vec::with_capacity(64 + plc.points.len() * 24 + plc.facets.len() * 16));
+    let mut w = Writer(Vec::with_capacity(
+        64 + plc.points.len() * 24 + plc.facets.len() * 16,
+    ));
     w.0.extend_from_slice(INPUT_MAGIC);
     w.opt(sw.max_volume);
     w.opt(sw.radius_edge);
     w.opt(sw.min_dihedral_deg);
     w.opt(sw.tolerance);
-    w.u8(u8::from(sw.preserve_surface) | u8::from(sw.region_attributes) << 1 | u8::from(sw.quiet) << 2);
+    w.u8(u8::from(sw.preserve_surface)
+        | u8::from(sw.region_attributes) << 1
+        | u8::from(sw.quiet) << 2);
     w.u64(plc.points.len());
     for p in &plc.points {
         p.iter().for_each(|&c| w.f64(c));
@@ -163,10 +175,23 @@ pub(crate) fn decode_input(bytes: &[u8]) -> Result<(Plc, Switches), TetgenError>
     let n = r.count(40)?;
     let mut regions = Vec::with_capacity(n);
     for _ in 0..n {
-        regions.push(Region { seed: r.point()?, attribute: r.f64()?, max_volume: r.opt()? });
+        regions.push(Region {
+            seed: r.point()?,
+            attribute: r.f64()?,
+            max_volume: r.opt()?,
+        });
     }
     r.finish()?;
-    Ok((Plc { points, facets, facet_markers, holes, regions }, sw))
+    Ok((
+        Plc {
+            points,
+            facets,
+            facet_markers,
+            holes,
+            regions,
+        },
+        sw,
+    ))
 }
 
 /// Serialises the worker's result.
@@ -216,7 +241,9 @@ pub(crate) fn decode_output(bytes: &[u8]) -> Result<TetMesh, TetgenError> {
         return Err(match code {
             1001 => TetgenError::NoTetrahedra,
             1002 => TetgenError::InvalidInput(
-                msg.strip_prefix("invalid TetGen input: ").unwrap_or(&msg).to_string(),
+                msg.strip_prefix("invalid TetGen input: ")
+                    .unwrap_or(&msg)
+                    .to_string(),
             ),
             1003 => TetgenError::Worker(msg),
             c => TetgenError::from_code(c),
@@ -247,7 +274,14 @@ pub(crate) fn decode_output(bytes: &[u8]) -> Result<TetMesh, TetgenError> {
     {
         return Err(corrupt("inconsistent mesh"));
     }
-    Ok(TetMesh { points, tets, tet_attributes, attributes_per_tet, boundary_faces, boundary_markers })
+    Ok(TetMesh {
+        points,
+        tets,
+        tet_attributes,
+        attributes_per_tet,
+        boundary_faces,
+        boundary_markers,
+    })
 }
 
 #[cfg(test)]
@@ -261,7 +295,11 @@ mod tests {
             facets: vec![vec![0, 1, 0], vec![1, 0, 1, 0]],
             facet_markers: vec![3, -4],
             holes: vec![[9.0, 8.0, 7.0]],
-            regions: vec![Region { seed: [1.0, 1.0, 1.0], attribute: 2.0, max_volume: Some(0.5) }],
+            regions: vec![Region {
+                seed: [1.0, 1.0, 1.0],
+                attribute: 2.0,
+                max_volume: Some(0.5),
+            }],
         };
         let sw = Switches {
             max_volume: Some(1.5),
@@ -293,7 +331,10 @@ mod tests {
             assert!(decode_output(&bytes[..cut]).is_err());
         }
         let err = encode_output(&Err(TetgenError::SelfIntersection));
-        assert!(matches!(decode_output(&err), Err(TetgenError::SelfIntersection)));
+        assert!(matches!(
+            decode_output(&err),
+            Err(TetgenError::SelfIntersection)
+        ));
     }
 
     #[test]

@@ -45,7 +45,12 @@ pub struct Worker {
 impl Worker {
     /// A worker started as `program` (with arguments added by [`Worker::arg`]).
     pub fn new(program: impl Into<PathBuf>) -> Self {
-        Worker { program: program.into(), args: Vec::new(), envs: Vec::new(), timeout: None }
+        Worker {
+            program: program.into(),
+            args: Vec::new(),
+            envs: Vec::new(),
+            timeout: None,
+        }
     }
 
     /// A worker that re-executes the running program.
@@ -92,7 +97,10 @@ pub fn worker_main_from_env() -> i32 {
     let bytes = match std::fs::read(&input) {
         Ok(b) => b,
         Err(e) => {
-            eprintln!("tetgen worker: cannot read {}: {e}", PathBuf::from(input).display());
+            eprintln!(
+                "tetgen worker: cannot read {}: {e}",
+                PathBuf::from(input).display()
+            );
             return 2;
         }
     };
@@ -100,7 +108,10 @@ pub fn worker_main_from_env() -> i32 {
     match std::fs::write(&output, codec::encode_output(&result)) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("tetgen worker: cannot write {}: {e}", PathBuf::from(output).display());
+            eprintln!(
+                "tetgen worker: cannot write {}: {e}",
+                PathBuf::from(output).display()
+            );
             2
         }
     }
@@ -134,9 +145,9 @@ pub fn tetrahedralize_isolated(
     for (k, v) in &worker.envs {
         cmd.env(k, v);
     }
-    let mut child = cmd.spawn().map_err(|e| {
-        io(&format!("cannot start {}", worker.program.display()), e)
-    })?;
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| io(&format!("cannot start {}", worker.program.display()), e))?;
     let readers = [
         child.stdout.take().map(|s| spawn_reader(Box::new(s))),
         child.stderr.take().map(|s| spawn_reader(Box::new(s))),
@@ -144,7 +155,10 @@ pub fn tetrahedralize_isolated(
 
     let started = Instant::now();
     let status = loop {
-        match child.try_wait().map_err(|e| io("cannot wait for the worker", e))? {
+        match child
+            .try_wait()
+            .map_err(|e| io("cannot wait for the worker", e))?
+        {
             Some(status) => break status,
             None => {
                 if worker.timeout.is_some_and(|t| started.elapsed() > t) {
@@ -170,7 +184,10 @@ pub fn tetrahedralize_isolated(
         return codec::decode_output(&bytes);
     }
     let detail = tail(&format!("{}\n{}", texts[0], texts[1]), 6);
-    Err(TetgenError::Aborted { how: describe_status(&status), detail })
+    Err(TetgenError::Aborted {
+        how: describe_status(&status),
+        detail,
+    })
 }
 
 fn spawn_reader(mut source: Box<dyn Read + Send>) -> std::thread::JoinHandle<String> {
@@ -184,7 +201,11 @@ fn spawn_reader(mut source: Box<dyn Read + Send>) -> std::thread::JoinHandle<Str
 
 /// The last `n` non-empty lines of `text`, joined by " | ".
 fn tail(text: &str, n: usize) -> String {
-    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
     lines[lines.len().saturating_sub(n)..].join(" | ")
 }
 
@@ -229,17 +250,36 @@ mod tests {
 
     fn cube() -> Plc {
         let points: Vec<[f64; 3]> = (0..8)
-            .map(|i| [f64::from(i & 1), f64::from((i >> 1) & 1), f64::from((i >> 2) & 1)])
+            .map(|i| {
+                [
+                    f64::from(i & 1),
+                    f64::from((i >> 1) & 1),
+                    f64::from((i >> 2) & 1),
+                ]
+            })
             .collect();
-        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-        let tris: Vec<[u32; 3]> =
-            quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let tris: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
         Plc::from_triangles(points, &tris)
     }
 
     #[test]
     fn isolated_run_matches_in_process_run() {
-        let sw = Switches { max_volume: Some(0.01), radius_edge: Some(2.0), ..Switches::default() };
+        let sw = Switches {
+            max_volume: Some(0.01),
+            radius_edge: Some(2.0),
+            ..Switches::default()
+        };
         let a = crate::tetrahedralize(&cube(), &sw).unwrap();
         let b = tetrahedralize_isolated(&cube(), &sw, &self_worker()).unwrap();
         assert_eq!(a, b);
@@ -253,11 +293,24 @@ mod tests {
         let mut plc = cube();
         let other = cube();
         let off = plc.points.len() as u32;
-        plc.points.extend(other.points.iter().map(|p| [p[0] + 0.5, p[1] + 0.5, p[2] + 0.5]));
-        plc.facets.extend(other.facets.iter().map(|f| f.iter().map(|&v| v + off).collect()));
+        plc.points.extend(
+            other
+                .points
+                .iter()
+                .map(|p| [p[0] + 0.5, p[1] + 0.5, p[2] + 0.5]),
+        );
+        plc.facets.extend(
+            other
+                .facets
+                .iter()
+                .map(|f| f.iter().map(|&v| v + off).collect()),
+        );
         let r = tetrahedralize_isolated(&plc, &Switches::default(), &self_worker());
         assert!(
-            matches!(r, Err(TetgenError::SelfIntersection | TetgenError::Aborted { .. })),
+            matches!(
+                r,
+                Err(TetgenError::SelfIntersection | TetgenError::Aborted { .. })
+            ),
             "{r:?}"
         );
     }
@@ -266,7 +319,9 @@ mod tests {
     fn a_worker_that_aborts_is_reported() {
         // `false`-like program: /bin/sh killing itself with SIGABRT stands in for TetGen's
         // assertion failure.
-        let w = Worker::new("/bin/sh").arg("-c").arg("echo 'tetgen.cxx:1: Assertion failed' >&2; kill -ABRT $$");
+        let w = Worker::new("/bin/sh")
+            .arg("-c")
+            .arg("echo 'tetgen.cxx:1: Assertion failed' >&2; kill -ABRT $$");
         match tetrahedralize_isolated(&cube(), &Switches::default(), &w) {
             Err(TetgenError::Aborted { how, detail }) => {
                 assert!(how.contains("SIGABRT"), "{how}");
@@ -287,7 +342,10 @@ mod tests {
 
     #[test]
     fn timeout_kills_a_hanging_worker() {
-        let w = Worker::new("/bin/sh").arg("-c").arg("sleep 5").timeout(Duration::from_millis(100));
+        let w = Worker::new("/bin/sh")
+            .arg("-c")
+            .arg("sleep 5")
+            .timeout(Duration::from_millis(100));
         assert!(matches!(
             tetrahedralize_isolated(&cube(), &Switches::default(), &w),
             Err(TetgenError::Worker(m)) if m.contains("did not finish")

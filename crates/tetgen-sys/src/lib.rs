@@ -177,7 +177,11 @@ fn plain_decimal(x: f64) -> String {
     let magnitude = x.abs().log10().floor() as i32;
     let decimals = (14 - magnitude).clamp(0, 340) as usize;
     let s = format!("{x:.decimals$}");
-    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 /// TetGen's output: a tetrahedral mesh and its boundary triangles.
@@ -241,7 +245,11 @@ pub enum TetgenError {
 }
 
 fn detail_suffix(detail: &str) -> String {
-    if detail.is_empty() { String::new() } else { format!(": {detail}") }
+    if detail.is_empty() {
+        String::new()
+    } else {
+        format!(": {detail}")
+    }
 }
 
 impl TetgenError {
@@ -282,21 +290,34 @@ pub fn validate(plc: &Plc, switches: &Switches) -> Result<(), TetgenError> {
     let bad = |m: String| Err(TetgenError::InvalidInput(m));
     let max = c_int::MAX as usize / 5;
     if plc.points.len() < 4 {
-        return bad(format!("{} points; a volume needs at least 4", plc.points.len()));
+        return bad(format!(
+            "{} points; a volume needs at least 4",
+            plc.points.len()
+        ));
     }
     if plc.points.len() > max || plc.facets.len() > max {
         return bad("too many points or facets for TetGen's 32-bit indices".into());
     }
-    if let Some(i) = plc.points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+    if let Some(i) = plc
+        .points
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
         return bad(format!("point {i} has a non-finite coordinate"));
     }
     if plc.facets.len() < 4 {
-        return bad(format!("{} facets; a closed surface needs at least 4", plc.facets.len()));
+        return bad(format!(
+            "{} facets; a closed surface needs at least 4",
+            plc.facets.len()
+        ));
     }
     let mut corners = 0usize;
     for (i, f) in plc.facets.iter().enumerate() {
         if f.len() < 3 {
-            return bad(format!("facet {i} has {} corners; a polygon needs at least 3", f.len()));
+            return bad(format!(
+                "facet {i} has {} corners; a polygon needs at least 3",
+                f.len()
+            ));
         }
         if let Some(&v) = f.iter().find(|&&v| v as usize >= plc.points.len()) {
             return bad(format!(
@@ -357,7 +378,13 @@ pub fn tetrahedralize(plc: &Plc, switches: &Switches) -> Result<TetMesh, TetgenE
         .regions
         .iter()
         .flat_map(|r| {
-            [r.seed[0], r.seed[1], r.seed[2], r.attribute, r.max_volume.unwrap_or(-1.0)]
+            [
+                r.seed[0],
+                r.seed[1],
+                r.seed[2],
+                r.attribute,
+                r.max_volume.unwrap_or(-1.0),
+            ]
         })
         .collect();
 
@@ -417,7 +444,10 @@ fn copy_output(out: &ffi::NapeTetOutput) -> Result<TetMesh, TetgenError> {
         Ok(i) if (i as usize) < n_points => Ok(i),
         _ => Err(TetgenError::Internal),
     };
-    let points = points_flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let points = points_flat
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
     let tets = tets_flat
         .chunks_exact(4)
         .map(|c| Ok([index(c[0])?, index(c[1])?, index(c[2])?, index(c[3])?]))
@@ -465,9 +495,18 @@ mod tests {
                 ]
             })
             .collect();
-        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-        let tris: Vec<[u32; 3]> =
-            quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let tris: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
         Plc::from_triangles(points, &tris)
     }
 
@@ -498,9 +537,17 @@ mod tests {
     #[test]
     fn cube_fills_its_volume_and_respects_max_volume() {
         let plc = cube(2.0);
-        let sw = Switches { max_volume: Some(0.05), radius_edge: Some(2.0), ..Switches::default() };
+        let sw = Switches {
+            max_volume: Some(0.05),
+            radius_edge: Some(2.0),
+            ..Switches::default()
+        };
         let m = tetrahedralize(&plc, &sw).unwrap();
-        let vols: Vec<f64> = m.tets.iter().map(|&t| tet_volume(&m.points, t).abs()).collect();
+        let vols: Vec<f64> = m
+            .tets
+            .iter()
+            .map(|&t| tet_volume(&m.points, t).abs())
+            .collect();
         let total: f64 = vols.iter().sum();
         assert!((total - 8.0).abs() < 1e-9, "total {total}");
         assert!(vols.iter().all(|&v| v <= 0.05 * (1.0 + 1e-9) && v > 0.0));
@@ -510,7 +557,8 @@ mod tests {
         for f in &m.boundary_faces {
             let on_side = (0..3).any(|axis| {
                 f.iter().all(|&i| m.points[i as usize][axis].abs() < 1e-12)
-                    || f.iter().all(|&i| (m.points[i as usize][axis] - 2.0).abs() < 1e-12)
+                    || f.iter()
+                        .all(|&i| (m.points[i as usize][axis] - 2.0).abs() < 1e-12)
             });
             assert!(on_side);
         }
@@ -534,8 +582,15 @@ mod tests {
     #[test]
     fn region_attributes_reach_the_tets() {
         let mut plc = cube(1.0);
-        plc.regions.push(Region { seed: [0.5, 0.5, 0.5], attribute: 7.0, max_volume: None });
-        let sw = Switches { region_attributes: true, ..Switches::default() };
+        plc.regions.push(Region {
+            seed: [0.5, 0.5, 0.5],
+            attribute: 7.0,
+            max_volume: None,
+        });
+        let sw = Switches {
+            region_attributes: true,
+            ..Switches::default()
+        };
         let m = tetrahedralize(&plc, &sw).unwrap();
         assert_eq!(m.attributes_per_tet, 1);
         assert_eq!(m.tet_attributes.len(), m.tets.len());
@@ -549,8 +604,18 @@ mod tests {
         let inner = cube(1.0);
         let mut plc = outer.clone();
         let off = plc.points.len() as u32;
-        plc.points.extend(inner.points.iter().map(|p| [p[0] + 1.0, p[1] + 1.0, p[2] + 1.0]));
-        plc.facets.extend(inner.facets.iter().map(|f| f.iter().rev().map(|&v| v + off).collect()));
+        plc.points.extend(
+            inner
+                .points
+                .iter()
+                .map(|p| [p[0] + 1.0, p[1] + 1.0, p[2] + 1.0]),
+        );
+        plc.facets.extend(
+            inner
+                .facets
+                .iter()
+                .map(|f| f.iter().rev().map(|&v| v + off).collect()),
+        );
         plc.holes.push([1.5, 1.5, 1.5]);
         let m = tetrahedralize(&plc, &Switches::default()).unwrap();
         let total: f64 = m.tets.iter().map(|&t| tet_volume(&m.points, t).abs()).sum();
@@ -571,7 +636,13 @@ mod tests {
             tetrahedralize(&plc, &Switches::default()),
             Err(TetgenError::InvalidInput(_))
         ));
-        let sw = Switches { max_volume: Some(-1.0), ..Switches::default() };
-        assert!(matches!(tetrahedralize(&cube(1.0), &sw), Err(TetgenError::InvalidInput(_))));
+        let sw = Switches {
+            max_volume: Some(-1.0),
+            ..Switches::default()
+        };
+        assert!(matches!(
+            tetrahedralize(&cube(1.0), &sw),
+            Err(TetgenError::InvalidInput(_))
+        ));
     }
 }

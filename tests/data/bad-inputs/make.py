@@ -247,6 +247,9 @@ case("nan-position.gltf", gltf_doc(buffer_bytes=struct.pack("<9f", 0, 0, 0, floa
      "vertex 1 is not finite after node 0's transform", "a NaN position")
 case("no-meshes.gltf", json.dumps({"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{}]}),
      "no triangles (the document has no meshes)", "a scene with one empty node")
+case("position-accessor-missing.gltf", gltf_doc(primitive={"attributes": {"POSITION": 5}}),
+     "mesh 0 primitive 0: POSITION names accessor 5, but the file has only 1 accessors",
+     "a POSITION attribute naming an accessor that does not exist")
 case("bad-base64.gltf", gltf_doc(uri="data:application/octet-stream;base64,@@@@not-base64@@@@", byte_length=36),
      "buffer 0: cannot decode its data URI", "a data URI that is not base64")
 case("node-cycle.gltf", gltf_doc(nodes=[{"mesh": 0, "children": [1]}, {"children": [0]}]),

@@ -105,24 +105,24 @@ struct ExtrudeArgs {
     #[arg(long, value_parser = quantity::parse_length)]
     offset: f64,
     /// Element layers along each ray.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = ExtrudeOptions::default().segments)]
     segments: u32,
     /// Largest angle (degrees) between a face's vertex normals, and between them and the
     /// face normal, for the face to be extruded.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = ExtrudeOptions::default().normal_angle_deg)]
     normal_angle: f64,
     /// Decimate the surface first so the element count lands near this number.
     #[arg(long)]
     target_elements: Option<usize>,
     /// Cap the offset at this fraction of the local thickness.
-    #[arg(long, default_value_t = 0.45)]
+    #[arg(long, default_value_t = ExtrudeOptions::default().max_thickness_fraction)]
     thickness_fraction: f64,
-    /// Every corner's scaled Jacobian must reach this; elements are relaxed towards it and
-    /// dropped if they cannot.
-    #[arg(long, default_value_t = 0.2)]
+    /// Every corner's scaled Jacobian must reach this; elements still below it after
+    /// relaxation are dropped.
+    #[arg(long, default_value_t = ExtrudeOptions::default().min_scaled_jacobian)]
     min_scaled_jacobian: f64,
     /// Quad corners may deviate this many degrees from 90° for two triangles to pair.
-    #[arg(long, default_value_t = 45.0)]
+    #[arg(long, default_value_t = ExtrudeOptions::default().quad_angle_tolerance_deg)]
     quad_angle_tolerance: f64,
 }
 
@@ -164,6 +164,10 @@ struct Report<'a> {
     /// (tet only: an extrusion fills a shell, not the whole volume).
     #[serde(skip_serializing_if = "Option::is_none")]
     volume_relative_error: Option<f64>,
+    /// Tets whose radius-edge ratio exceeds the requested bound (tet only). With the surface
+    /// kept (-Y) TetGen cannot improve tets that lean on the surface, so some may.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tets_over_radius_edge: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     extrusion: Option<&'a ExtrudeStats>,
     timings_s: Timings,
@@ -234,9 +238,15 @@ fn run(cli: &Cli) -> Result<String> {
         Command::Extrude(a) => &a.common,
         Command::Tet(a) => &a.common,
     };
-    let read_opts = nape_meshio::ReadOptions { units: common.units, group: common.group.clone() };
+    let read_opts = nape_meshio::ReadOptions {
+        units: common.units,
+        group: common.group.clone(),
+    };
     let surface = nape_meshio::read_mesh(&common.surface, &read_opts)?;
-    let mut timings = Timings { read: secs(t0.elapsed()), ..Timings::default() };
+    let mut timings = Timings {
+        read: secs(t0.elapsed()),
+        ..Timings::default()
+    };
     let surface_name = |e: &dyn std::fmt::Display| format!("{}: {e}", common.surface.display());
 
     let t1 = Instant::now();
@@ -253,7 +263,8 @@ fn run(cli: &Cli) -> Result<String> {
                 body: common.body_id,
                 ..ExtrudeOptions::default()
             };
-            let out = nape_volume::extrude(&surface, &opts).map_err(|e| anyhow::anyhow!(surface_name(&e)))?;
+            let out = nape_volume::extrude(&surface, &opts)
+                .map_err(|e| anyhow::anyhow!(surface_name(&e)))?;
             let q = nape_mesh::topology::assess(&surface);
             let params = serde_json::json!({
                 "offset_m": opts.offset_m,
@@ -303,7 +314,12 @@ fn run(cli: &Cli) -> Result<String> {
     let name = common
         .body_name
         .clone()
-        .or_else(|| common.surface.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .or_else(|| {
+            common
+                .surface
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+        })
         .unwrap_or_else(|| "body".into());
     if let Ok(b) = usize::try_from(common.body_id) {
         mesh.body_names.resize(b + 1, String::new());
@@ -323,6 +339,15 @@ fn run(cli: &Cli) -> Result<String> {
             summary.min_scaled_jacobian
         );
     }
+    let tets_over_radius_edge = match &cli.command {
+        Command::Tet(a) => Some(
+            per_cell
+                .iter()
+                .filter(|c| c.radius_edge.is_some_and(|r| r > a.radius_edge))
+                .count(),
+        ),
+        Command::Extrude(_) => None,
+    };
     let volume_relative_error = (command == "tet")
         .then(|| (summary.volume_m3 - surface_quality.volume_m3).abs() / surface_quality.volume_m3);
 
@@ -348,6 +373,7 @@ fn run(cli: &Cli) -> Result<String> {
             surface: surface_quality,
             quality: summary.clone(),
             volume_relative_error,
+            tets_over_radius_edge,
             extrusion: stats.as_ref(),
             timings_s: timings,
         };
@@ -408,13 +434,23 @@ fn write_all_atomically(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
             .prefix(".nape-volume-")
             .suffix(".tmp")
             .tempfile_in(&dir)
-            .with_context(|| format!("{}: cannot create a file in {}", path.display(), dir.display()))?;
-        t.write_all(bytes).with_context(|| format!("{}: write failed", path.display()))?;
-        t.as_file().sync_all().with_context(|| format!("{}: sync failed", path.display()))?;
+            .with_context(|| {
+                format!(
+                    "{}: cannot create a file in {}",
+                    path.display(),
+                    dir.display()
+                )
+            })?;
+        t.write_all(bytes)
+            .with_context(|| format!("{}: write failed", path.display()))?;
+        t.as_file()
+            .sync_all()
+            .with_context(|| format!("{}: sync failed", path.display()))?;
         temps.push((t, path));
     }
     for (t, path) in temps {
-        t.persist(path).with_context(|| format!("{}: cannot replace the file", path.display()))?;
+        t.persist(path)
+            .with_context(|| format!("{}: cannot replace the file", path.display()))?;
     }
     Ok(())
 }

@@ -13,11 +13,14 @@ fn split(s: &str) -> Result<(f64, &str), String> {
                 || c == '+'
                 || c == '-'
                 || ((c == 'e' || c == 'E')
-                    && s[i + 1..].starts_with(|n: char| n.is_ascii_digit() || n == '-' || n == '+')))
+                    && s[i + 1..]
+                        .starts_with(|n: char| n.is_ascii_digit() || n == '-' || n == '+')))
         })
         .map_or(s.len(), |(i, _)| i);
     let (num, unit) = s.split_at(end);
-    let value: f64 = num.parse().map_err(|_| format!("{s:?} does not start with a number"))?;
+    let value: f64 = num
+        .parse()
+        .map_err(|_| format!("{s:?} does not start with a number"))?;
     if !value.is_finite() {
         return Err(format!("{s:?} is not a finite number"));
     }

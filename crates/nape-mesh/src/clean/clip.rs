@@ -7,7 +7,7 @@ use smallvec::SmallVec;
 
 use crate::clean::holes::plane_basis;
 use crate::mesh::{Point, Polygon, SurfaceMesh, Vector};
-use crate::topology::{EdgeMap, boundary_loops, bounds_diagonal};
+use crate::topology::{DEFAULT_DEGENERATE_AREA_RATIO, EdgeMap, boundary_loops, bounds_diagonal};
 
 /// One half-space: the points `p` with `(p - point) · normal <= 0` are kept; the side the
 /// normal points to is cut away.
@@ -97,6 +97,8 @@ pub struct ClipReport {
     pub cap_loops: usize,
     /// Triangles of the caps.
     pub cap_triangles: usize,
+    /// Flat cap slivers (collinear cut points) repaired by an edge flip.
+    pub cap_slivers_flipped: usize,
     /// Cut loops that could not be capped (an open input, or a loop ear clipping rejects).
     pub uncapped_loops: usize,
 }
@@ -254,6 +256,7 @@ fn cap(mesh: &mut SurfaceMesh, point: &Point, n: &Vector, eps: f64, report: &mut
             None => report.uncapped_loops += 1,
         }
     }
+    let first_cap_face = mesh.faces.len();
     for &o in &outers {
         let mut coords: Vec<f64> = Vec::new();
         let mut verts: Vec<u32> = Vec::new();
@@ -270,7 +273,7 @@ fn cap(mesh: &mut SurfaceMesh, point: &Point, n: &Vector, eps: f64, report: &mut
         let expected = verts.len() - 2 + 2 * holes_of[o].len();
         match earcutr::earcut(&coords, &hole_starts, 2) {
             Ok(tri) if tri.len() == 3 * expected => {
-                let group = mesh.face_groups.first().copied().unwrap_or(0);
+                let group = crate::clean::holes::loop_group(mesh, &edges, &loops[o]);
                 // Earcut emits every triangle with the same winding; orient them all by
                 // their total signed area (single triangles may be flat where cut points
                 // are collinear, so their own sign is noise).
@@ -290,6 +293,11 @@ fn cap(mesh: &mut SurfaceMesh, point: &Point, n: &Vector, eps: f64, report: &mut
             _ => report.uncapped_loops += 1 + holes_of[o].len(),
         }
     }
+    // Cut points along a planar polygon are collinear, so ear clipping leaves flat slivers;
+    // flip them away.
+    let caps: Vec<usize> = (first_cap_face..mesh.faces.len()).collect();
+    let min_area = DEFAULT_DEGENERATE_AREA_RATIO * bounds_diagonal(mesh).powi(2);
+    report.cap_slivers_flipped += crate::clean::degenerate::flip_flat_faces(mesh, &caps, min_area);
 }
 
 fn signed_area(p: &[[f64; 2]]) -> f64 {

@@ -59,25 +59,42 @@ pub fn drop_degenerate_faces(mesh: &mut SurfaceMesh, area_ratio: f64) -> Degener
     if report.faces_removed() > 0 {
         mesh.retain_faces(|i| keep[i]);
     }
+    let all: Vec<usize> = (0..mesh.faces.len()).collect();
+    report.zero_area_faces_flipped = flip_flat_faces(mesh, &all, min_area);
     let is_flat =
         |mesh: &SurfaceMesh, f: usize| polygon_area(&mesh.positions, &mesh.faces[f]) <= min_area;
+    let flat: Vec<bool> = (0..mesh.faces.len()).map(|f| is_flat(mesh, f)).collect();
+    report.zero_area_faces = mesh.retain_faces(|i| !flat[i]);
+    report.unused_vertices_removed = mesh.remove_unused_vertices();
+    report
+}
+
+/// Repairs zero-area triangles among `candidates` (face indices) by flipping their longest
+/// edge with the neighbouring triangle, in a few passes; returns how many flips were made.
+/// Faces keep their indices.
+pub(crate) fn flip_flat_faces(
+    mesh: &mut SurfaceMesh,
+    candidates: &[usize],
+    min_area: f64,
+) -> usize {
+    let mut total = 0;
     for _ in 0..FLIP_PASSES {
-        let flat: Vec<usize> = (0..mesh.faces.len())
-            .filter(|&f| is_flat(mesh, f))
+        let flat: Vec<usize> = candidates
+            .iter()
+            .copied()
+            .filter(|&f| f < mesh.faces.len())
+            .filter(|&f| polygon_area(&mesh.positions, &mesh.faces[f]) <= min_area)
             .collect();
         if flat.is_empty() {
             break;
         }
         let flips = flip_flat_triangles(mesh, &flat, min_area);
-        report.zero_area_faces_flipped += flips;
+        total += flips;
         if flips == 0 {
             break;
         }
     }
-    let flat: Vec<bool> = (0..mesh.faces.len()).map(|f| is_flat(mesh, f)).collect();
-    report.zero_area_faces = mesh.retain_faces(|i| !flat[i]);
-    report.unused_vertices_removed = mesh.remove_unused_vertices();
-    report
+    total
 }
 
 /// One pass of edge flips over the zero-area faces `flat`; returns how many were repaired.

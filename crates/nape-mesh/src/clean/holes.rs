@@ -35,7 +35,7 @@ pub struct HoleReport {
     pub holes_filled: usize,
     /// Holes left open because they exceed the size limits.
     pub holes_too_large: usize,
-    /// Holes left open because their loop visits a vertex twice.
+    /// Holes left open because their loop visits a vertex twice (or has under three edges).
     pub holes_not_simple: usize,
     /// Triangles added.
     pub triangles_added: usize,
@@ -62,10 +62,6 @@ pub fn fill_holes(mesh: &mut SurfaceMesh, options: &HoleFilling) -> HoleReport {
     let loops = boundary_loops(&edges);
     report.holes_found = loops.len();
     let mut added: HashSet<(u32, u32)> = HashSet::new();
-    let group = mesh.face_groups.first().copied().unwrap_or(0);
-    if mesh.groups.is_empty() {
-        mesh.groups.push(String::from("filled"));
-    }
     for lp in loops {
         let n = lp.len();
         let perimeter: f64 = (0..n)
@@ -79,7 +75,7 @@ pub fn fill_holes(mesh: &mut SurfaceMesh, options: &HoleFilling) -> HoleReport {
         }
         let mut sorted = lp.clone();
         sorted.sort_unstable();
-        if sorted.windows(2).any(|w| w[0] == w[1]) {
+        if n < 3 || sorted.windows(2).any(|w| w[0] == w[1]) {
             report.holes_not_simple += 1;
             continue;
         }
@@ -105,6 +101,7 @@ pub fn fill_holes(mesh: &mut SurfaceMesh, options: &HoleFilling) -> HoleReport {
                 (0..n).map(|i| [lp[i], lp[(i + 1) % n], cv]).collect()
             }
         };
+        let group = loop_group(mesh, &edges, &lp);
         for t in &tris {
             for k in 0..3 {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
@@ -116,6 +113,17 @@ pub fn fill_holes(mesh: &mut SurfaceMesh, options: &HoleFilling) -> HoleReport {
         report.holes_filled += 1;
     }
     report
+}
+
+/// The group of the face bordering the first edge of hole loop `lp` (loops walk against
+/// their faces, so that face walks `lp[1] -> lp[0]`).
+pub(crate) fn loop_group(mesh: &SurfaceMesh, edges: &EdgeMap, lp: &[u32]) -> u32 {
+    let (a, b) = (lp[0], lp[1 % lp.len()]);
+    edges
+        .find_edge(a, b)
+        .and_then(|e| edges.edge_halfedges(e).first())
+        .map(|&h| mesh.face_groups[edges.halfedge_face(h) as usize])
+        .unwrap_or(0)
 }
 
 /// Triangulates polygon `lp` minimising total area, never adding an existing edge as a

@@ -50,12 +50,15 @@ fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
         return Vec::new();
     }
     let pos = &mesh.positions;
-    let aabbs: Vec<Aabb> = tris
+    let corners: Vec<[Point; 3]> = tris
         .iter()
-        .map(|(t, _)| {
-            let [a, b, c] = t.map(|i| pos[i as usize]);
-            let lo = a.inf(&b).inf(&c);
-            let hi = a.sup(&b).sup(&c);
+        .map(|(t, _)| t.map(|i| pos[i as usize]))
+        .collect();
+    let aabbs: Vec<Aabb> = corners
+        .iter()
+        .map(|[a, b, c]| {
+            let lo = a.inf(b).inf(c);
+            let hi = a.sup(b).sup(c);
             Aabb::new(
                 PVector::new(lo.x, lo.y, lo.z),
                 PVector::new(hi.x, hi.y, hi.z),
@@ -63,22 +66,22 @@ fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
         })
         .collect();
     let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
-    let mut pairs: Vec<(u32, u32)> = (0..tris.len())
+    let chunk = 1024;
+    let mut pairs: Vec<(u32, u32)> = (0..tris.len().div_ceil(chunk))
         .into_par_iter()
-        .flat_map_iter(|i| {
-            let (ti, fi) = tris[i];
+        .flat_map_iter(|c| {
             let mut found = Vec::new();
-            for j in bvh.intersect_aabb(&aabbs[i]) {
-                let j = j as usize;
-                if j <= i {
-                    continue;
-                }
-                let (tj, fj) = tris[j];
-                if fi == fj {
-                    continue;
-                }
-                if triangles_intersect(pos, ti, tj) {
-                    found.push((i as u32, j as u32));
+            for i in c * chunk..((c + 1) * chunk).min(tris.len()) {
+                let (ti, fi) = tris[i];
+                for j in bvh.intersect_aabb(&aabbs[i]) {
+                    let j = j as usize;
+                    if j <= i {
+                        continue;
+                    }
+                    let (tj, fj) = tris[j];
+                    if fi != fj && triangles_intersect(ti, &corners[i], tj, &corners[j]) {
+                        found.push((i as u32, j as u32));
+                    }
                 }
             }
             found
@@ -88,29 +91,60 @@ fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
     pairs
 }
 
-/// Whether two triangles (vertex indices into `pos`) intersect, excluding shared vertices and
-/// edges (see [`count_self_intersections`]).
-fn triangles_intersect(pos: &[Point], t1: [u32; 3], t2: [u32; 3]) -> bool {
-    let shared: Vec<(usize, usize)> = (0..3)
-        .flat_map(|i| (0..3).map(move |j| (i, j)))
-        .filter(|&(i, j)| t1[i] == t2[j])
-        .collect();
-    let o = pos[t1[0] as usize];
-    let p1 = t1.map(|i| pos[i as usize] - o);
-    let p2 = t2.map(|i| pos[i as usize] - o);
-    match shared.as_slice() {
-        [] => {
-            (0..3).any(|k| segment_hits_triangle(p1[k], p1[(k + 1) % 3], p2))
-                || (0..3).any(|k| segment_hits_triangle(p2[k], p2[(k + 1) % 3], p1))
+/// Whether two triangles (vertex indices and positions) intersect, excluding shared
+/// vertices and edges (see [`count_self_intersections`]).
+fn triangles_intersect(t1: [u32; 3], q1: &[Point; 3], t2: [u32; 3], q2: &[Point; 3]) -> bool {
+    let mut shared = 0;
+    let (mut si, mut sj) = (0, 0);
+    for (i, a) in t1.iter().enumerate() {
+        for (j, b) in t2.iter().enumerate() {
+            if a == b {
+                shared += 1;
+                (si, sj) = (i, j);
+            }
         }
-        [(i, j)] => {
-            // The edges opposite the shared vertex are the only ones that can cross the other
-            // triangle away from that vertex (unless the triangles are coplanar).
-            segment_hits_triangle(p1[(i + 1) % 3], p1[(i + 2) % 3], p2)
-                || segment_hits_triangle(p2[(j + 1) % 3], p2[(j + 2) % 3], p1)
-        }
-        _ => false,
     }
+    if shared > 1 {
+        return false;
+    }
+    let o = q1[0];
+    let p1 = q1.map(|p| p - o);
+    let p2 = q2.map(|p| p - o);
+    // Early out: one triangle strictly on one side of the other's plane.
+    if strictly_one_side(&p1, &p2) || strictly_one_side(&p2, &p1) {
+        return false;
+    }
+    if shared == 0 {
+        (0..3).any(|k| segment_hits_triangle(p1[k], p1[(k + 1) % 3], p2))
+            || (0..3).any(|k| segment_hits_triangle(p2[k], p2[(k + 1) % 3], p1))
+    } else {
+        // The edges opposite the shared vertex are the only ones that can cross the other
+        // triangle away from that vertex (unless the triangles are coplanar).
+        segment_hits_triangle(p1[(si + 1) % 3], p1[(si + 2) % 3], p2)
+            || segment_hits_triangle(p2[(sj + 1) % 3], p2[(sj + 2) % 3], p1)
+    }
+}
+
+/// Whether every corner of `q` is strictly (beyond the tolerance) on the same side of the
+/// plane of `t`. Shared corners lie on the plane, so this never holds for them.
+fn strictly_one_side(t: &[Vector; 3], q: &[Vector; 3]) -> bool {
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
+    let n2 = n.norm_squared();
+    let mut pos = 0;
+    let mut neg = 0;
+    for p in q {
+        let w = p - t[0];
+        let d = n.dot(&w);
+        if d * d <= ORIENT_EPS * ORIENT_EPS * n2 * w.norm_squared() {
+            return false;
+        }
+        if d > 0.0 {
+            pos += 1;
+        } else {
+            neg += 1;
+        }
+    }
+    pos == 3 || neg == 3
 }
 
 /// Sign of the orientation of `d` relative to the plane through `a`, `b`, `c`, with a
@@ -118,8 +152,8 @@ fn triangles_intersect(pos: &[Point], t1: [u32; 3], t2: [u32; 3]) -> bool {
 fn orient(a: Vector, b: Vector, c: Vector, d: Vector) -> i8 {
     let (u, v, w) = (b - a, c - a, d - a);
     let det = u.cross(&v).dot(&w);
-    let scale = u.norm() * v.norm() * w.norm();
-    if det.abs() <= ORIENT_EPS * scale {
+    let scale2 = u.norm_squared() * v.norm_squared() * w.norm_squared();
+    if det * det <= ORIENT_EPS * ORIENT_EPS * scale2 {
         0
     } else if det > 0.0 {
         1
@@ -132,11 +166,8 @@ fn orient(a: Vector, b: Vector, c: Vector, d: Vector) -> i8 {
 fn segment_hits_triangle(p: Vector, q: Vector, t: [Vector; 3]) -> bool {
     let sp = orient(t[0], t[1], t[2], p);
     let sq = orient(t[0], t[1], t[2], q);
-    if sp == sq {
-        // Same side, or both on the plane (coplanar: not handled).
-        return false;
-    }
-    if sp * sq > 0 {
+    // Same side, or both on the plane (coplanar: not handled).
+    if sp == sq || sp * sq > 0 {
         return false;
     }
     let s = [

@@ -55,11 +55,7 @@ pub fn orient_faces(mesh: &mut SurfaceMesh) -> OrientReport {
                 // Same direction in the stored faces means opposite orientations.
                 let same_dir = edges.halfedge_from(h) == edges.halfedge_from(m);
                 let want = flip[f] ^ same_dir;
-                if visited[g] {
-                    if flip[g] != want && h < m {
-                        report.conflicting_edges += 1;
-                    }
-                } else {
+                if !visited[g] {
                     visited[g] = true;
                     flip[g] = want;
                     patch[g] = patches;
@@ -70,6 +66,20 @@ pub fn orient_faces(mesh: &mut SurfaceMesh) -> OrientReport {
         patches += 1;
     }
     report.patches = patches as usize;
+    // Manifold edges still walked the same way by both faces once the flips are applied.
+    report.conflicting_edges = (0..mate.len() as u32)
+        .filter(|&h| {
+            let m = mate[h as usize];
+            m != NONE && h < m && {
+                let (f, g) = (
+                    edges.halfedge_face(h) as usize,
+                    edges.halfedge_face(m) as usize,
+                );
+                let same_dir = edges.halfedge_from(h) == edges.halfedge_from(m);
+                same_dir ^ flip[f] ^ flip[g]
+            }
+        })
+        .count();
     for (f, face) in mesh.faces.iter_mut().enumerate() {
         if flip[f] {
             face.reverse();

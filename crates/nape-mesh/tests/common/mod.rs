@@ -21,9 +21,19 @@ pub fn box_mesh(lo: Point, hi: Point) -> SurfaceMesh {
             )
         })
         .collect();
-    let mut m = SurfaceMesh { positions, ..Default::default() };
+    let mut m = SurfaceMesh {
+        positions,
+        ..Default::default()
+    };
     let g = m.group_index("box");
-    for q in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]] {
+    for q in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
         m.push_face(&q, g);
     }
     m
@@ -33,7 +43,10 @@ pub fn box_mesh(lo: Point, hi: Point) -> SurfaceMesh {
 /// seams of an exporter that splits vertices by normal.
 pub fn cube_with_seams() -> SurfaceMesh {
     let c = cube();
-    let mut m = SurfaceMesh { groups: c.groups.clone(), ..Default::default() };
+    let mut m = SurfaceMesh {
+        groups: c.groups.clone(),
+        ..Default::default()
+    };
     for f in &c.faces {
         let base = m.positions.len() as u32;
         for &v in f {
@@ -56,8 +69,11 @@ pub fn uv_sphere(centre: Point, r: f64, rings: usize, segments: usize) -> Surfac
             let phi = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
             m.positions.push(
                 centre
-                    + Vector::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos())
-                        * r,
+                    + Vector::new(
+                        theta.sin() * phi.cos(),
+                        theta.sin() * phi.sin(),
+                        theta.cos(),
+                    ) * r,
             );
         }
     }
@@ -69,7 +85,15 @@ pub fn uv_sphere(centre: Point, r: f64, rings: usize, segments: usize) -> Surfac
     }
     for i in 1..rings - 1 {
         for j in 0..segments {
-            m.push_face(&[ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1)], g);
+            m.push_face(
+                &[
+                    ring(i, j),
+                    ring(i + 1, j),
+                    ring(i + 1, j + 1),
+                    ring(i, j + 1),
+                ],
+                g,
+            );
         }
     }
     for j in 0..segments {
@@ -149,7 +173,8 @@ pub fn torus(big: f64, small: f64, around: usize, tube: usize) -> SurfaceMesh {
         for j in 0..tube {
             let v = 2.0 * std::f64::consts::PI * j as f64 / tube as f64;
             let rr = big + small * v.cos();
-            m.positions.push(Point::new(rr * u.cos(), rr * u.sin(), small * v.sin()));
+            m.positions
+                .push(Point::new(rr * u.cos(), rr * u.sin(), small * v.sin()));
         }
     }
     let id = |i: usize, j: usize| ((i % around) * tube + j % tube) as u32;
@@ -181,7 +206,11 @@ pub fn reversed(mut m: SurfaceMesh) -> SurfaceMesh {
 /// and groups into one mesh, or only the group called `group`, scaled by `scale` (to
 /// metres).
 pub fn load_obj(path: &Path, scale: f64, group: Option<&str>) -> SurfaceMesh {
-    let opts = tobj::LoadOptions { single_index: true, triangulate: false, ..Default::default() };
+    let opts = tobj::LoadOptions {
+        single_index: true,
+        triangulate: false,
+        ..Default::default()
+    };
     let (models, _) = tobj::load_obj(path, &opts)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let mut mesh = SurfaceMesh::new();
@@ -193,11 +222,12 @@ pub fn load_obj(path: &Path, scale: f64, group: Option<&str>) -> SurfaceMesh {
         let positions = mm
             .positions
             .chunks_exact(3)
-            .map(|c| {
-                Point::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2])) * scale
-            })
+            .map(|c| Point::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2])) * scale)
             .collect();
-        let mut part = SurfaceMesh { positions, ..Default::default() };
+        let mut part = SurfaceMesh {
+            positions,
+            ..Default::default()
+        };
         let g = part.group_index(&model.name);
         if mm.face_arities.is_empty() {
             for t in mm.indices.chunks_exact(3) {

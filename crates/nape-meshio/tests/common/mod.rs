@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests: small meshes and glTF/STL/PLY builders.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
 
@@ -30,7 +30,11 @@ pub fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::new();
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
         for k in 0..4 {
             if k <= chunk.len() {
@@ -45,13 +49,17 @@ pub fn base64(bytes: &[u8]) -> String {
 
 /// Little-endian bytes of f32 triples.
 pub fn f32_bytes(points: &[[f32; 3]]) -> Vec<u8> {
-    points.iter().flatten().flat_map(|v| v.to_le_bytes()).collect()
+    points
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect()
 }
 
 /// A GLB container around a JSON document and an optional binary chunk.
 pub fn glb(json: &str, bin: Option<&[u8]>) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut body = Vec::new();
@@ -60,7 +68,7 @@ pub fn glb(json: &str, bin: Option<&[u8]>) -> Vec<u8> {
     body.extend_from_slice(&j);
     if let Some(bin) = bin {
         let mut b = bin.to_vec();
-        while b.len() % 4 != 0 {
+        while !b.len().is_multiple_of(4) {
             b.push(0);
         }
         body.extend_from_slice(&(b.len() as u32).to_le_bytes());
@@ -92,9 +100,19 @@ pub fn cube() -> SurfaceMesh {
     let positions = (0..8)
         .map(|i| Point::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
         .collect();
-    let mut m = SurfaceMesh { positions, ..Default::default() };
+    let mut m = SurfaceMesh {
+        positions,
+        ..Default::default()
+    };
     let g = m.group_index("cube");
-    for q in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]] {
+    for q in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
         m.push_face(&q, g);
     }
     m
@@ -107,7 +125,10 @@ pub fn scratch() -> tempfile::TempDir {
 
 /// Files in a directory (names), sorted.
 pub fn dir_listing(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     v.sort();
     v
 }
