@@ -42,12 +42,6 @@ fn bench_read(c: &mut Criterion) {
     }
     let mesh = read_mesh(&largest, &ReadOptions::new(LengthUnit::Millimetre)).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    for (name, file) in [("write OBJ", "m.obj"), ("write binary PLY", "m.ply")] {
-        let out = dir.path().join(file);
-        group.bench_function(name, |b| {
-            b.iter(|| write_either(&out, &mesh));
-        });
-    }
     // Binary PLY read of the same mesh, for comparison with the text formats.
     let ply = dir.path().join("m.ply");
     write_ply(&ply, &mesh, PlyEncoding::BinaryLittleEndian).unwrap();
@@ -65,6 +59,16 @@ fn bench_read(c: &mut Criterion) {
             .unwrap()
         })
     });
+    group.finish();
+
+    // Atomic writes of the same mesh (including the fsync before the rename).
+    let mut group = c.benchmark_group("write FJ3279");
+    for (name, file) in [("OBJ", "m.obj"), ("binary PLY", "m.ply")] {
+        let out = dir.path().join(file);
+        group.bench_function(name, |b| {
+            b.iter(|| write_either(&out, &mesh));
+        });
+    }
     group.finish();
 }
 

@@ -1,8 +1,9 @@
 //! Mesh file formats for nape: OBJ, STL, PLY, OFF and glTF in; OBJ, PLY and STL out.
 //!
-//! Every file declares its length unit ([`ReadOptions::units`]); readers scale positions to
-//! metres about the origin (never moving them; see [`LengthUnit::metres`]) and return a [`SurfaceMesh`] that passes
-//! [`SurfaceMesh::check`]. Every error names the file, and text formats give the line:
+//! Every file declares its length unit ([`ReadOptions::units`]); readers multiply positions
+//! by [`LengthUnit::metres`] (about the origin: nothing is ever moved) and return a
+//! [`SurfaceMesh`] that passes [`SurfaceMesh::check`]. Every error names the file, and text
+//! formats give the line:
 //!
 //! ```text
 //! skin.obj:1204: face refers to vertex 13999, but only 13380 vertices are defined
@@ -50,10 +51,21 @@
 //!   node's faces form a group named after the node, else its mesh; a group selection matches
 //!   the node name or the mesh name. glTF vertices are not welded (cleaning does that).
 //!
-//! # Limits kept on purpose
+//! # Hostile input
 //!
-//! No allocation is sized by a count a file claims without first checking that the file is
-//! large enough to hold it, so hostile headers cost no more memory than the file's size.
+//! No reader panics on any input (a corpus of bad files and property tests over random and
+//! mutated files check this). No allocation is sized by a count a file claims without first
+//! checking that the file is large enough to hold it, so hostile headers cost no more memory
+//! than the file's size; glTF node trees may instance a mesh at most 64 times over what the
+//! buffers hold. NaN or infinite coordinates, out-of-range or negative indices, polygons with
+//! fewer than three corners, truncated files and files without faces are errors.
+//!
+//! # Not supported
+//!
+//! OBJ curves and surfaces, materials and texture coordinates; binary OFF and 4-D OFF;
+//! glTF sparse accessors, quantized or Draco-compressed positions (`KHR_mesh_quantization`,
+//! `KHR_draco_mesh_compression`), skinning and morph targets (skinned meshes are read in their
+//! bind pose, placed by their node's transform).
 //!
 //! # Writing
 //!
@@ -62,7 +74,11 @@
 //! Output is deterministic. OBJ and ASCII PLY numbers use Rust's shortest round-trip
 //! formatting, so writing and reading back (in metres) gives exactly the same mesh. Writers
 //! keep groups in order of first use and drop groups no face uses; group names are trimmed
-//! and control characters replaced by `_`.
+//! and control characters replaced by `_`. PLY output carries group names as header comments
+//! `nape group <index> <name>` and, with several groups, a per-face `uint group` property,
+//! which other PLY readers ignore. [`write_obj_with_header`] adds comment lines (licence
+//! statements that derived files must repeat) and [`write_file_atomically`] writes the reports
+//! that go with meshes the same way.
 
 pub mod error;
 mod gltf_io;
@@ -242,6 +258,25 @@ fn read_file(path: &Path) -> Result<Vec<u8>, MeshError> {
 pub fn write_obj(path: &Path, mesh: &SurfaceMesh) -> Result<(), MeshError> {
     check_for_writing(path, mesh)?;
     write_atomically(path, |out| obj::write(out, mesh))
+}
+
+/// Writes `mesh` as OBJ like [`write_obj`], with `comments` as extra `#` lines after nape's
+/// header (for example licence or attribution statements that derived files must repeat).
+/// Multi-line comments become several lines; control characters become spaces.
+pub fn write_obj_with_header(
+    path: &Path,
+    mesh: &SurfaceMesh,
+    comments: &[impl AsRef<str>],
+) -> Result<(), MeshError> {
+    check_for_writing(path, mesh)?;
+    let lines: Vec<&str> = comments.iter().flat_map(|c| c.as_ref().lines()).collect();
+    write_atomically(path, |out| obj::write_with_comments(out, mesh, &lines))
+}
+
+/// Writes any bytes to `path` atomically (temporary file in the same directory, synced,
+/// then renamed), for the reports and manifests that accompany written meshes.
+pub fn write_file_atomically(path: &Path, bytes: &[u8]) -> Result<(), MeshError> {
+    write_atomically(path, |out| out.write_all(bytes))
 }
 
 /// Writes `mesh` as PLY in the given encoding (positions in metres as `double`), atomically.

@@ -216,7 +216,23 @@ fn statement_tokens(rest: &[u8]) -> impl Iterator<Item = &[u8]> {
 /// Writes `mesh` (positions in metres) as OBJ: a header comment, `v` lines with exact
 /// round-trip numbers, then faces with a `g` line wherever the group changes.
 pub(crate) fn write(out: &mut impl Write, mesh: &SurfaceMesh) -> std::io::Result<()> {
+    write_with_comments(out, mesh, &[])
+}
+
+/// Like [`write`], with extra comment lines after the header line.
+pub(crate) fn write_with_comments(
+    out: &mut impl Write,
+    mesh: &SurfaceMesh,
+    comments: &[&str],
+) -> std::io::Result<()> {
     writeln!(out, "# written by nape; units: metres")?;
+    for c in comments {
+        let clean: String = c
+            .chars()
+            .map(|ch| if ch.is_control() { ' ' } else { ch })
+            .collect();
+        writeln!(out, "# {}", clean.trim_end())?;
+    }
     let used_groups = {
         let mut used = vec![false; mesh.groups.len()];
         for &g in &mesh.face_groups {

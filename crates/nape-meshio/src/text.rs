@@ -62,7 +62,8 @@ pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
     bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
 }
 
-/// Lines of a byte buffer with their one-based numbers; `\n` and `\r\n` both end a line.
+/// Lines of a byte buffer with their one-based numbers; `\n`, `\r\n` and a lone `\r` (old Mac
+/// files) each end a line.
 pub(crate) struct Lines<'a> {
     rest: &'a [u8],
     number: usize,
@@ -86,12 +87,15 @@ impl<'a> Iterator for Lines<'a> {
             return None;
         }
         self.number += 1;
-        let (line, rest) = match self.rest.iter().position(|&b| b == b'\n') {
-            Some(i) => (&self.rest[..i], &self.rest[i + 1..]),
+        let (line, rest) = match self.rest.iter().position(|&b| b == b'\n' || b == b'\r') {
+            Some(i) => {
+                let crlf = self.rest[i] == b'\r' && self.rest.get(i + 1) == Some(&b'\n');
+                (&self.rest[..i], &self.rest[i + 1 + usize::from(crlf)..])
+            }
             None => (self.rest, &self.rest[self.rest.len()..]),
         };
         self.rest = rest;
-        Some((self.number, line.strip_suffix(b"\r").unwrap_or(line)))
+        Some((self.number, line))
     }
 }
 
@@ -202,16 +206,10 @@ mod tests {
 
     #[test]
     fn lines_number_from_one_and_strip_carriage_returns() {
-        let lines: Vec<_> = Lines::new(b"a\r\nb\n\nc").collect();
-        assert_eq!(
-            lines,
-            vec![
-                (1, &b"a"[..]),
-                (2, &b"b"[..]),
-                (3, &b""[..]),
-                (4, &b"c"[..])
-            ]
-        );
+        let lines: Vec<_> = Lines::new(b"a\r\nb\n\nc\rd\r").collect();
+        let expected: Vec<(usize, &[u8])> =
+            vec![(1, b"a"), (2, b"b"), (3, b""), (4, b"c"), (5, b"d")];
+        assert_eq!(lines, expected);
     }
 
     #[test]

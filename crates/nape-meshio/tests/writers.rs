@@ -6,7 +6,8 @@ mod common;
 use common::*;
 use nape_mesh::{LengthUnit, Point, SurfaceMesh};
 use nape_meshio::{
-    MeshError, PlyEncoding, ReadOptions, read_mesh, write_mesh, write_obj, write_ply, write_stl,
+    MeshError, PlyEncoding, ReadOptions, read_mesh, write_file_atomically, write_mesh, write_obj,
+    write_obj_with_header, write_ply, write_stl,
 };
 
 /// A mesh with awkward numbers, a quad, a pentagon and interleaved groups.
@@ -220,4 +221,36 @@ fn group_names_are_made_writable() {
     write_obj(&path, &m).unwrap();
     let back = read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap();
     assert_eq!(back.groups, vec!["two_lines".to_string()]);
+}
+
+#[test]
+fn obj_header_comments_are_written_after_the_nape_line() {
+    let dir = scratch();
+    let path = dir.path().join("attributed.obj");
+    let comments = vec![
+        "derived from inputs that state:".to_string(),
+        "BodyParts3D, (c) DBCLS\nCC BY-SA".to_string(),
+    ];
+    write_obj_with_header(&path, &cube(), &comments).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let head: Vec<&str> = text.lines().take(5).collect();
+    assert_eq!(
+        head,
+        vec![
+            "# written by nape; units: metres",
+            "# derived from inputs that state:",
+            "# BodyParts3D, (c) DBCLS",
+            "# CC BY-SA",
+            "# 8 vertices, 6 faces, 1 groups",
+        ]
+    );
+    assert_eq!(
+        read_mesh(&path, &ReadOptions::new(LengthUnit::Metre)).unwrap(),
+        cube()
+    );
+
+    let report = dir.path().join("report.json");
+    write_file_atomically(&report, b"{}\n").unwrap();
+    assert_eq!(std::fs::read(&report).unwrap(), b"{}\n");
+    assert_eq!(dir_listing(dir.path()).len(), 2);
 }

@@ -48,6 +48,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("   selfx at {}", zs.join(" "));
             let vs: Vec<String> = pairs.iter().take(8).map(|&(a, b)| format!("{:?}/{:?}", p.mesh.faces[a as usize].as_slice(), p.mesh.faces[b as usize].as_slice())).collect();
             println!("   pairs {}", vs.join(" "));
+            if std::env::var("PHANTOM_PAIRS").is_ok() {
+                for &(a, b) in pairs.iter().take(3) {
+                    for f in [a, b] {
+                        let pts: Vec<String> = p.mesh.faces[f as usize].iter().map(|&i| { let q = p.mesh.positions[i as usize] * 1000.0; format!("({:.2},{:.2},{:.2})", q.x, q.y, q.z) }).collect();
+                        println!("      face {f}: {}", pts.join(" "));
+                    }
+                }
+            }
         }
         if !q.manifold || !q.oriented_outward {
             println!("   nm edges {} nm verts {} boundary {} consistent {}", q.non_manifold_edges, q.non_manifold_vertices, q.boundary_edges, q.consistently_oriented);

@@ -199,7 +199,9 @@ fn face_raw(f: &Frame) -> Sdf {
     ));
     items.extend(pair(|s| ell(f, (s * 50.0, -80.0, 20.0), (14.0, 15.0, 14.0))));
     items.extend(pair(|s| cone(f, (s * 56.0, -72.0, 18.0), 5.0, (s * 62.0, -46.0, 20.0), 4.0)));
-    items.push(cone(f, (0.0, -112.0, 46.0), 6.0, (0.0, -126.0, 24.0), 5.0));
+    // Frontal processes of the maxillae and the nasal bones, joined to the maxilla.
+    items.extend(pair(|s| cone(f, (s * 16.0, -104.0, 22.0), 5.0, (s * 7.0, -112.0, 46.0), 4.0)));
+    items.push(chain(f, &[(0.0, -106.0, 20.0), (0.0, -122.0, 28.0), (0.0, -116.0, 46.0)], 5.5, 3.0));
     Sdf::union(f.l(8.0), items)
 }
 
@@ -312,7 +314,7 @@ fn scapula_raw(lay: &Layout) -> Sdf {
     );
     let acromion = Sdf::quad(g(132.0, 34.0, -22.0), g(160.0, 14.0, -10.0), g(158.0, 0.0, -12.0), g(136.0, 18.0, -22.0), 3.5 * MM);
     let coracoid = Sdf::chain(
-        &[g(118.0, 14.0, -32.0), g(122.0, -8.0, -36.0), g(128.0, -22.0, -34.0)],
+        &[g(124.0, 22.0, -43.0), g(124.0, 5.0, -33.0), g(128.0, -18.0, -33.0)],
         &[5.0 * MM, 4.5 * MM, 4.0 * MM],
         2.0 * MM,
     );

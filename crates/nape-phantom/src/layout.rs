@@ -304,7 +304,7 @@ impl Layout {
         let head = Frame::at(condyles, var.head);
         // Larynx frame: on the midline at the C4 level, 2 mm in front of nothing in
         // particular: the larynx coordinates below are given relative to (0, 0, z_C4).
-        let c4 = vertebrae[4].frame.o;
+        let c4 = vertebrae.iter().find(|v| v.label == "C4").map_or(P3::origin(), |v| v.frame.o);
         let larynx = Frame::at(P3::new(0.0, c4.y, c4.z), var.larynx);
         let mastoid_tip_left = head.p(42.0, -24.0, -3.0 - 4.5);
         let jugular_notch = mm(0.0, -62.0, -36.0);

@@ -196,7 +196,11 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
 
     eprintln!("TIMING bones {:.3}", t0.elapsed().as_secs_f64());
     // Muscles (left side built, right side mirrored).
-    let env = skin::envelope(&lay);
+    let find = |stem: &str| bone_defs.iter().find(|b| b.stem == stem).map(|b| b.raw.clone());
+    let (Some(face), Some(jaw)) = (find("face"), find("mandible")) else {
+        return Err(PhantomError::EmptyPart { part: "face".into() });
+    };
+    let env = skin::envelope(&lay, &face, &jaw);
     let muscle_defs = muscles::muscles(&lay, &bone_defs, &env, density);
     let mut spheres = Vec::new();
     for m in &muscle_defs {

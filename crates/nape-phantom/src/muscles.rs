@@ -6,7 +6,7 @@ use nape_manifest::Role;
 
 use crate::bones::Bone;
 use crate::layout::{Layout, MM, mm};
-use crate::sdf::{P3, Sdf};
+use crate::sdf::{P3, Sdf, V3};
 use crate::sweep::{CrossCurve, Layer, Muscle, MuscleSpec, Obstacle, SphereSet, sweep};
 
 /// One muscle file (left side; the right side is its mirror image).
@@ -22,13 +22,34 @@ fn find<'a>(bones: &'a [Bone], stem: &str) -> &'a Sdf {
     bones.iter().find(|b| b.stem == stem).map(|b| &b.sdf).unwrap_or(&bones[0].sdf)
 }
 
-/// `p` moved to `depth` metres inside `bone`.
-fn snap(bone: &Sdf, p: P3, depth: f64) -> P3 {
-    bone.project(&p, -depth, 1e-4, 30, 0.005)
+/// Where the ray through `p` along `-outward`, started 25 mm outside, first gets `depth`
+/// metres inside `bone` (bisected to 1 µm); `p` itself if it never does.
+fn snap(bone: &Sdf, p: P3, outward: V3, depth: f64) -> P3 {
+    let o = outward.normalize();
+    let start = p + o * (25.0 * MM);
+    let step = 0.2 * MM;
+    let mut prev = start;
+    for k in 1..=300 {
+        let q = start - o * (step * k as f64);
+        if bone.eval(&q) + depth <= 0.0 {
+            let (mut a, mut b) = (prev, q);
+            for _ in 0..10 {
+                let c = nalgebra::center(&a, &b);
+                if bone.eval(&c) + depth <= 0.0 {
+                    b = c;
+                } else {
+                    a = c;
+                }
+            }
+            return b;
+        }
+        prev = q;
+    }
+    p
 }
 
-fn snap_all(bone: &Sdf, pts: &[P3], depth: f64) -> Vec<P3> {
-    pts.iter().map(|&p| snap(bone, p, depth)).collect()
+fn snap_all(bone: &Sdf, pts: &[P3], outward: V3, depth: f64) -> Vec<P3> {
+    pts.iter().map(|&p| snap(bone, p, outward, depth)).collect()
 }
 
 fn lx(lay: &Layout, x: f64, y: f64, z: f64) -> P3 {
@@ -53,9 +74,9 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
     let th = {
         let spec = MuscleSpec {
             curves: vec![
-                CrossCurve::by_length(snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], 1.2 * MM)),
+                CrossCurve::by_length(snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], V3::new(0.81, -0.59, 0.0), 1.2 * MM)),
                 CrossCurve::by_length(vec![lx(lay, 10.5, -50.0, 70.0), lx(lay, 21.0, -36.0, 72.0)]),
-                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], 1.0 * MM)),
+                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], V3::new(0.0, 0.0, -1.0), 1.0 * MM)),
             ],
             thickness: 5.0 * MM * lay.var.larynx,
             ramps: [6.0 * MM, 6.0 * MM],
@@ -74,12 +95,12 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
     let sh = {
         let spec = MuscleSpec {
             curves: vec![
-                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)], 1.0 * MM)),
+                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)], V3::new(0.0, -0.4, -1.0), 1.0 * MM)),
                 CrossCurve::by_length(vec![lx(lay, 4.0, -68.0, 66.0), lx(lay, 16.0, -60.0, 66.0)]),
                 CrossCurve::by_length(vec![lx(lay, 3.0, -61.0, 40.0), lx(lay, 17.0, -54.0, 40.0)]),
                 CrossCurve::by_length(vec![mm(4.0, -56.0, 0.0), mm(19.0, -53.0, 0.0)]),
                 CrossCurve::by_length(vec![mm(5.0, -49.5, -25.0), mm(19.0, -48.5, -25.0)]),
-                CrossCurve::by_length(snap_all(sternum, &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)], 2.0 * MM)),
+                CrossCurve::by_length(snap_all(sternum, &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)], V3::new(0.0, 1.0, 0.3), 2.0 * MM)),
             ],
             thickness: 6.0 * MM,
             ramps: [7.0 * MM, 8.0 * MM],
@@ -97,24 +118,25 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
     // Sternocleidomastoid: mastoid process and superior nuchal line to the manubrium and the
     // medial third of the clavicle.
     let scm = {
-        let top = snap_all(cranium, &[head.p(45.0, -24.0, 0.0), head.p(55.0, 4.0, 20.0)], 2.0 * MM);
+        let top = snap_all(cranium, &[head.p(45.0, -24.0, 0.0), head.p(55.0, 4.0, 20.0)], V3::new(1.0, 0.0, -0.5), 2.0 * MM);
         let bottom = vec![
-            snap(sternum, mm(6.0, -65.0, -42.0), 2.0 * MM),
+            snap(sternum, mm(6.0, -65.0, -42.0), V3::new(0.0, -1.0, 0.2), 2.0 * MM),
             mm(24.0, -67.0, -33.0),
-            snap(clavicle, lay.girdle(50.0, -68.0, -24.0), 2.0 * MM),
+            snap(clavicle, lay.girdle(50.0, -68.0, -24.0), V3::new(0.0, -0.3, 1.0), 2.0 * MM),
         ];
+        let nz = |z: f64| z * lay.var.neck_length;
         let spec = MuscleSpec {
             curves: vec![
                 CrossCurve::by_length(top),
-                CrossCurve::by_length(vec![head.p(49.0, -36.0, -28.0), head.p(57.0, -10.0, -22.0)]),
-                CrossCurve::by_length(vec![mm(30.0, -56.0, 62.0), mm(46.0, -30.0, 66.0)]),
-                CrossCurve::by_length(vec![mm(15.0, -62.0, 12.0), mm(40.0, -52.0, 8.0)]),
+                CrossCurve::by_length(vec![mm(48.0, -22.0, nz(118.0)), mm(55.0, 2.0, nz(122.0))]),
+                CrossCurve::by_length(vec![mm(31.0, -44.0, nz(73.0)), mm(45.0, -23.0, nz(77.0))]),
+                CrossCurve::by_length(vec![mm(17.0, -56.0, nz(23.0)), mm(40.0, -47.0, nz(20.0))]),
                 CrossCurve::by_length(bottom),
             ],
             thickness: 10.0 * MM,
             ramps: [12.0 * MM, 12.0 * MM],
             free_ends: [0.12, 0.1],
-            layer: Some(Layer { envelope, depth: 11.0 * MM }),
+            layer: None,
             obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(3.5),
@@ -140,22 +162,22 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let t2 = find(bones, "t2");
         let origin = CrossCurve::with_knots(
             vec![
-                snap(cranium, head.p(30.0, 62.0, 30.0), 2.0 * MM),
-                snap(cranium, head.p(2.0, 72.0, 38.0), 2.0 * MM),
+                snap(cranium, head.p(30.0, 62.0, 30.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
+                snap(cranium, head.p(2.0, 72.0, 38.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
                 mm(2.0, 50.0, 88.0 * lay.var.neck_length),
-                snap(c7, tip("C7"), 1.5 * MM),
-                snap(t1, tip("T1"), 1.5 * MM),
-                snap(t2, tip("T2"), 1.5 * MM),
+                snap(c7, tip("C7"), V3::y(), 1.5 * MM),
+                snap(t1, tip("T1"), V3::y(), 1.5 * MM),
+                snap(t2, tip("T2"), V3::y(), 1.5 * MM),
             ],
             vec![0.0, 0.08, 0.33, 0.58, 0.8, 1.0],
         );
         let insertion = CrossCurve::with_knots(
             vec![
-                snap(clavicle, lay.girdle(100.0, -44.0, -14.0), 2.0 * MM),
-                snap(clavicle, lay.girdle(138.0, -14.0, -3.0), 2.0 * MM),
-                snap(scapula, lay.girdle(150.0, 6.0, -7.0), 2.0 * MM),
-                snap(scapula, lay.girdle(124.0, 38.0, -20.0), 2.0 * MM),
-                snap(scapula, lay.girdle(95.0, 50.0, -37.0), 2.0 * MM),
+                snap(clavicle, lay.girdle(100.0, -44.0, -14.0), V3::new(0.0, 0.5, 1.0), 2.0 * MM),
+                snap(clavicle, lay.girdle(138.0, -14.0, -3.0), V3::new(0.0, 0.3, 1.0), 2.0 * MM),
+                snap(scapula, lay.girdle(150.0, 6.0, -7.0), V3::z(), 2.0 * MM),
+                snap(scapula, lay.girdle(132.0, 33.0, -20.0), V3::new(0.0, 0.7, 0.7), 2.0 * MM),
+                snap(scapula, lay.girdle(108.0, 45.0, -30.0), V3::new(0.0, 0.7, 0.7), 2.0 * MM),
             ],
             vec![0.0, 0.35, 0.6, 0.8, 1.0],
         );
@@ -175,7 +197,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             curves: vec![origin, middle, insertion],
             thickness: 6.0 * MM,
             ramps: [10.0 * MM, 10.0 * MM],
-            free_ends: [0.1, 0.1],
+            free_ends: [0.12, 0.25],
             layer: Some(Layer { envelope, depth }),
             obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,

@@ -45,6 +45,13 @@ pub(crate) fn polygonize(sdf: &Sdf, bounds: &Aabb, opts: &PolygonizeOptions) -> 
     let mut mesh = marching_tetrahedra(sdf, bounds, opts.h);
     let t1 = t.elapsed().as_secs_f64();
     let n0 = mesh.triangles.len();
+    let dbg = |m: &TriMesh, what: &str| {
+        if std::env::var("PHANTOM_DEBUG").is_ok() {
+            let sm = nape_mesh::SurfaceMesh::from_triangles(m.positions.clone(), m.triangles.iter().copied(), "x");
+            eprintln!("DEBUG {what}: {} tris, selfx {}", m.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
+        }
+    };
+    dbg(&mesh, "mt");
     improve(&mut mesh, sdf, opts.h, opts.edge.max(opts.h));
     eprintln!("TIMING polygonize h {:.2}mm mt {:.3}s ({} tris) improve {:.3}s ({} tris)", opts.h * 1e3, t1, n0, t.elapsed().as_secs_f64() - t1, mesh.triangles.len());
     mesh
@@ -500,6 +507,23 @@ impl Editable {
         e
     }
 
+    /// Moves `v` to `p` unless that turns one of its faces over (normal rotating by more
+    /// than 60 degrees); returns whether it moved.
+    fn move_checked(&mut self, v: u32, p: P3) -> bool {
+        let old = self.pos[v as usize];
+        let fs: SmallVec<[u32; 24]> = self.faces_of(v).collect();
+        let before: SmallVec<[V3; 24]> = fs.iter().map(|&f| self.normal(self.tris[f as usize])).collect();
+        self.pos[v as usize] = p;
+        for (&f, n0) in fs.iter().zip(&before) {
+            let n1 = self.normal(self.tris[f as usize]);
+            if n0.dot(&n1) <= 0.5 * n0.norm() * n1.norm() {
+                self.pos[v as usize] = old;
+                return false;
+            }
+        }
+        true
+    }
+
     /// One step of tangential Laplacian smoothing over the live faces (no projection).
     fn smooth(&mut self) {
         let n = self.pos.len();
@@ -569,6 +593,7 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
             .collect();
         cand.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
         let mut gone = vec![false; ed.pos.len()];
+        let mut merged: Vec<u32> = Vec::new();
         let mut collapsed = 0usize;
         for (_, a, b) in cand {
             if gone[a as usize] || gone[b as usize] {
@@ -580,9 +605,18 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
             }
             if ed.try_collapse(a, b, nalgebra::center(&pa, &pb), 1.33 * target) {
                 gone[a as usize] = true;
+                merged.push(b);
                 collapsed += 1;
             }
         }
+        // Merged vertices sit on chords: put them back on the surface.
+        merged.sort_unstable();
+        merged.dedup();
+        let moved: Vec<P3> = merged.par_iter().map(|&v| newton(sdf, &ed.pos[v as usize], h)).collect();
+        for (&v, p) in merged.iter().zip(moved) {
+            ed.move_checked(v, p);
+        }
+        merged.clear();
         ed.compact();
         flip_pass(&mut ed);
         ed.smooth();
@@ -592,9 +626,82 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
     }
     flip_pass(&mut ed);
     *mesh = ed.finish();
+    if std::env::var("PHANTOM_DEBUG").is_ok() {
+        let sm = nape_mesh::SurfaceMesh::from_triangles(mesh.positions.clone(), mesh.triangles.iter().copied(), "x");
+        eprintln!("DEBUG decimated: {} tris, selfx {}", mesh.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
+    }
     let adj = adjacency(mesh);
     for _ in 0..3 {
+        let before = mesh.positions.clone();
         smooth(mesh, &adj, Some(sdf), h);
+        // A vertex whose move turns one of its triangles over goes back.
+        for t in &mesh.triangles {
+            let old = t.map(|i| before[i as usize]);
+            let new = t.map(|i| mesh.positions[i as usize]);
+            let n0 = (old[1] - old[0]).cross(&(old[2] - old[0]));
+            let n1 = (new[1] - new[0]).cross(&(new[2] - new[0]));
+            if n0.dot(&n1) <= 0.2 * n0.norm() * n1.norm() {
+                for &i in t {
+                    mesh.positions[i as usize] = before[i as usize];
+                }
+            }
+        }
+    }
+    untangle(mesh, sdf, h, &adj);
+    if std::env::var("PHANTOM_DEBUG").is_ok() {
+        let sm = nape_mesh::SurfaceMesh::from_triangles(mesh.positions.clone(), mesh.triangles.iter().copied(), "x");
+        eprintln!("DEBUG projected: {} tris, selfx {}", mesh.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
+    }
+}
+
+/// Finds triangles facing against the distance gradient (folds) and relaxes their
+/// vertices to the centroid of their neighbours, then back onto the surface.
+fn untangle(mesh: &mut TriMesh, sdf: &Sdf, h: f64, adj: &[Vec<u32>]) {
+    for _ in 0..20 {
+        let bad: Vec<bool> = mesh
+            .triangles
+            .par_iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+                let n = (b - a).cross(&(c - a));
+                let m = P3::from((a.coords + b.coords + c.coords) / 3.0);
+                let e = h * 0.05;
+                let f = sdf.eval(&m);
+                let g = V3::new(
+                    sdf.eval(&(m + V3::x() * e)) - f,
+                    sdf.eval(&(m + V3::y() * e)) - f,
+                    sdf.eval(&(m + V3::z() * e)) - f,
+                );
+                n.dot(&g) <= 0.2 * n.norm() * g.norm()
+            })
+            .collect();
+        let mut verts: Vec<u32> = mesh
+            .triangles
+            .iter()
+            .zip(&bad)
+            .filter(|(_, b)| **b)
+            .flat_map(|(t, _)| *t)
+            .collect();
+        if verts.is_empty() {
+            return;
+        }
+        verts.sort_unstable();
+        verts.dedup();
+        let pos = &mesh.positions;
+        let moved: Vec<P3> = verts
+            .par_iter()
+            .map(|&v| {
+                let nb = &adj[v as usize];
+                if nb.is_empty() {
+                    return pos[v as usize];
+                }
+                let c = nb.iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords) / nb.len() as f64;
+                newton(sdf, &P3::from(c), h)
+            })
+            .collect();
+        for (&v, p) in verts.iter().zip(moved) {
+            mesh.positions[v as usize] = p;
+        }
     }
 }
 

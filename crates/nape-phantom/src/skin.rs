@@ -15,7 +15,7 @@ pub(crate) const BONE_CLEARANCE: f64 = 6.0 * MM;
 pub(crate) const MUSCLE_CLEARANCE: f64 = 6.0 * MM;
 
 /// The soft-tissue envelope (without the bone and muscle clearances).
-pub(crate) fn envelope(lay: &Layout) -> Sdf {
+pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     let h = &lay.head;
     let g = lay.var.neck_girth;
     let ell = |c: (f64, f64, f64), r: (f64, f64, f64)| Sdf::ellipsoid(h.p(c.0, c.1, c.2), V3::new(h.l(r.0), h.l(r.1), h.l(r.2)));
@@ -29,28 +29,50 @@ pub(crate) fn envelope(lay: &Layout) -> Sdf {
         hz: 0.5 * (top - bottom) * MM,
         round: 30.0 * MM,
     };
-    let torso = Sdf::EllipticCylinder {
-        c: mm(0.0, -15.0, -110.0),
+    let sw = lay.var.shoulders;
+    // Upper torso: a dome for the shoulder slope over a chest cylinder.
+    let dome = Sdf::Ellipsoid {
+        c: mm(0.0, -20.0, -60.0),
         axes: nalgebra::Matrix3::identity(),
-        rx: 150.0 * lay.var.shoulders * MM,
-        ry: 100.0 * MM,
-        hz: 110.0 * MM,
-        round: 45.0 * MM,
+        r: V3::new(165.0 * sw, 100.0, 95.0) * MM,
+    };
+    let chest = Sdf::EllipticCylinder {
+        c: mm(0.0, -18.0, -140.0),
+        axes: nalgebra::Matrix3::identity(),
+        rx: 145.0 * sw * MM,
+        ry: 104.0 * MM,
+        hz: 80.0 * MM,
+        round: 30.0 * MM,
     };
     let mut items = vec![
+        // Scalp over the braincase; temples over the zygomatic arches; face and jaw; nose,
+        // lips; under the chin; the nape below the occiput.
         ell((0.0, -19.5, 70.0), (82.0, 104.0, 91.0)),
-        ell((0.0, -78.0, -8.0), (58.0, 48.0, 50.0)),
-        Sdf::Cone { a: h.p(0.0, -118.0, 40.0), b: h.p(0.0, -134.0, 14.0), ra: h.l(9.0), rb: h.l(11.0) },
-        ell((0.0, -62.0, -52.0), (44.0, 40.0, 24.0)),
+        ell((0.0, -50.0, 22.0), (74.0, 42.0, 32.0)),
+        ell((0.0, -78.0, 12.0), (64.0, 52.0, 46.0)),
+        ell((0.0, -62.0, -34.0), (58.0, 58.0, 34.0)),
+        Sdf::Cone { a: h.p(0.0, -122.0, 42.0), b: h.p(0.0, -140.0, 14.0), ra: h.l(8.0), rb: h.l(10.0) },
+        ell((0.0, -118.0, -20.0), (26.0, 12.0, 14.0)),
+        ell((0.0, -50.0, -60.0), (44.0, 44.0, 24.0)),
+        ell((0.0, 45.0, -10.0), (60.0, 40.0, 40.0)),
         neck,
-        torso,
+        dome,
+        chest,
+        // The face follows the facial skeleton and the jaw line.
+        face.clone().offset(8.0 * MM),
+        mandible.clone().offset(8.0 * MM),
     ];
     for s in [1.0, -1.0] {
-        let a = lay.girdle(40.0, 5.0, -5.0);
-        let b = lay.girdle(165.0, 5.0, -22.0);
-        items.push(Sdf::Cone { a: P3::new(s * a.x, a.y, a.z), b: P3::new(s * b.x, b.y, b.z), ra: 50.0 * MM, rb: 45.0 * MM });
+        let m = |p: P3| P3::new(s * p.x, p.y, p.z);
+        // Deltoid and the top of the shoulder.
+        items.push(Sdf::Cone {
+            a: m(lay.girdle(70.0, 5.0, -10.0)),
+            b: m(lay.girdle(165.0, 5.0, -45.0)),
+            ra: 40.0 * MM,
+            rb: 36.0 * MM,
+        });
     }
-    Sdf::union(30.0 * MM, items)
+    Sdf::union(35.0 * MM, items)
 }
 
 /// The full skin field: envelope, bone and muscle clearances, and the cut below.
@@ -58,7 +80,7 @@ pub(crate) fn skin(lay: &Layout, envelope: &Sdf, bones: &[Sdf], muscles: &[Sdf])
     let bone_terms: Vec<Sdf> = bones.iter().map(|b| b.clone().offset(BONE_CLEARANCE)).collect();
     let muscle_terms: Vec<Sdf> = muscles.iter().map(|m| m.clone().offset(MUSCLE_CLEARANCE)).collect();
     let all = Sdf::union(
-        6.0 * MM,
+        12.0 * MM,
         vec![envelope.clone(), Sdf::union(0.0, bone_terms), Sdf::union(0.0, muscle_terms)],
     );
     all.intersect(Sdf::HalfSpace { n: -V3::z(), d: -lay.landmarks.bust_bottom_z }, 15.0 * MM)

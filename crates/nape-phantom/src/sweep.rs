@@ -132,10 +132,89 @@ fn smoothstep(x: f64) -> f64 {
     x * x * (3.0 - 2.0 * x)
 }
 
+/// The fine grid of mid-surface samples, `grid[i][j]` at `u_i`, `v_j`.
+type Grid = Vec<Vec<P3>>;
+
+fn fibre_lengths(g: &Grid) -> Vec<f64> {
+    let mut s = vec![0.0];
+    for i in 1..g.len() {
+        let last = s[i - 1];
+        s.push(last + (g[i][FINE_V / 2] - g[i - 1][FINE_V / 2]).norm());
+    }
+    s
+}
+
+/// Laplacian smoothing of the grid, each point moving by its weight (rows along `u`,
+/// columns along `v`).
+fn smooth_grid(g: &mut Grid, w: &[f64], along_u: usize, along_v: usize) {
+    for _ in 0..along_u {
+        let old = g.clone();
+        for i in 1..FINE_U {
+            for j in 0..=FINE_V {
+                let lap = old[i - 1][j].coords + old[i + 1][j].coords - old[i][j].coords * 2.0;
+                g[i][j] += lap * (0.25 * w[i]);
+            }
+        }
+    }
+    for _ in 0..along_v {
+        let old = g.clone();
+        for i in 1..FINE_U {
+            for j in 1..FINE_V {
+                let lap = old[i][j - 1].coords + old[i][j + 1].coords - old[i][j].coords * 2.0;
+                g[i][j] += lap * (0.25 * w[i]);
+            }
+        }
+    }
+}
+
+/// The lens factor across the muscle: half-thickness at `v` relative to the middle.
+fn lens(v: f64) -> f64 {
+    2.0 * (v * (1.0 - v)).max(0.0).sqrt()
+}
+
+fn normal_at(g: &Grid, i: usize, j: usize) -> V3 {
+    let du = g[(i + 1).min(FINE_U)][j] - g[i.saturating_sub(1)][j];
+    let dv = g[i][(j + 1).min(FINE_V)] - g[i][j.saturating_sub(1)];
+    let n = du.cross(&dv);
+    let l = n.norm();
+    if l > 1e-15 { n / l } else { V3::z() }
+}
+
+/// Pushes the belly out of the obstacles (each point by its weight).
+fn push(g: &mut Grid, w: &[f64], half: &[f64], spec: &MuscleSpec) {
+    for i in 1..FINE_U {
+        if w[i] <= 0.0 {
+            continue;
+        }
+        for j in 0..=FINE_V {
+            let need = half[i] * lens(j as f64 / FINE_V as f64) + spec.clearance;
+            let mut p = g[i][j];
+            for _ in 0..4 {
+                let mut moved = false;
+                for ob in &spec.obstacles {
+                    if ob.bounds.distance(&p) > need {
+                        continue;
+                    }
+                    let (f, grad) = ob.sdf.gradient(&p, 1e-4);
+                    let gn = grad.norm();
+                    if f < need && gn > 1e-9 {
+                        p += grad * ((need - f) * w[i] / gn);
+                        moved = true;
+                    }
+                }
+                if !moved {
+                    break;
+                }
+            }
+            g[i][j] = p;
+        }
+    }
+}
+
 /// Builds the muscle.
 pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     let m = spec.curves.len();
-    // Knots in u from the chord lengths of the middle fibre.
+    // Knots in u from the (square-rooted) chord lengths of the middle fibre.
     let mid: Vec<P3> = spec.curves.iter().map(|c| c.at(0.5)).collect();
     let mut knots = vec![0.0];
     for w in mid.windows(2) {
@@ -146,12 +225,10 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     for k in &mut knots {
         *k /= total;
     }
-    // Fine grid of the mid-surface.
     let fine_v: Vec<f64> = (0..=FINE_V).map(|j| j as f64 / FINE_V as f64).collect();
-    let fine_u: Vec<f64> = (0..=FINE_U).map(|i| i as f64 / FINE_U as f64).collect();
-    let mut grid: Vec<Vec<P3>> = fine_u
-        .iter()
-        .map(|&u| {
+    let mut grid: Grid = (0..=FINE_U)
+        .map(|i| {
+            let u = i as f64 / FINE_U as f64;
             fine_v
                 .iter()
                 .map(|&v| {
@@ -161,26 +238,10 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
                 .collect()
         })
         .collect();
-    // Arc length along the middle fibre, for the end weights and the thickness profile.
-    let fibre_len = |g: &Vec<Vec<P3>>| -> Vec<f64> {
-        let mut s = vec![0.0];
-        for i in 1..g.len() {
-            let last = s[i - 1];
-            s.push(last + (g[i][FINE_V / 2] - g[i - 1][FINE_V / 2]).norm());
-        }
-        s
-    };
-    let s0 = fibre_len(&grid);
-    let length = s0[FINE_U];
-    let weight = |s: f64| {
-        let a = spec.free_ends[0] * length;
-        let b = spec.free_ends[1] * length;
-        smoothstep(s / a.max(1e-9)) * smoothstep((length - s) / b.max(1e-9))
-    };
     let half_t = spec.thickness * 0.5;
-    let profile_in = |s: f64, length: f64| -> f64 {
+    let profile = |s: f64, length: f64| -> f64 {
         let [r0, r1] = spec.ramps;
-        let mut h = 1.0;
+        let mut h: f64 = 1.0;
         if s < r0 {
             let x = 1.0 - s / r0;
             h = (1.0 - x * x).max(0.0).sqrt();
@@ -191,172 +252,197 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         }
         half_t * h
     };
-    // Layer projection and obstacle avoidance of the belly.
-    if spec.layer.is_some() || !spec.obstacles.is_empty() {
+    let weights = |s: &[f64]| -> Vec<f64> {
+        let length = s[FINE_U];
+        let a = (spec.free_ends[0] * length).max(1e-9);
+        let b = (spec.free_ends[1] * length).max(1e-9);
+        s.iter().map(|&x| smoothstep(x / a) * smoothstep((length - x) / b)).collect()
+    };
+    let s0 = fibre_lengths(&grid);
+    let w = weights(&s0);
+    let half0: Vec<f64> = s0.iter().map(|&x| profile(x, s0[FINE_U])).collect();
+    // Belly: into the layer, smoothed, out of the obstacles.
+    if let Some(layer) = &spec.layer {
         for i in 1..FINE_U {
-            let w = weight(s0[i]);
-            if w <= 0.0 {
+            if w[i] <= 0.0 {
                 continue;
             }
-            let h_here = profile_in(s0[i], length);
             for j in 0..=FINE_V {
-                let mut p = grid[i][j];
-                if let Some(layer) = &spec.layer {
-                    let q = layer.envelope.project(&p, -layer.depth, 1e-4, 6, 0.02);
-                    p += (q - p) * w;
-                }
-                let lens = h_here * 2.0 * (fine_v[j] * (1.0 - fine_v[j])).sqrt();
-                for _ in 0..4 {
-                    let mut moved = false;
-                    for ob in &spec.obstacles {
-                        let need = lens + spec.clearance;
-                        if ob.bounds.distance(&p) > need {
-                            continue;
-                        }
-                        let (f, g) = ob.sdf.gradient(&p, 1e-4);
-                        if f < need {
-                            let gn = g.norm();
-                            if gn > 1e-9 {
-                                p += g * ((need - f) * w / gn);
-                                moved = true;
-                            }
-                        }
-                    }
-                    if !moved {
-                        break;
-                    }
-                }
-                grid[i][j] = p;
+                let p = grid[i][j];
+                let q = layer.envelope.project(&p, -layer.depth, 1e-4, 6, 0.02);
+                grid[i][j] = p + (q - p) * w[i];
+            }
+        }
+        smooth_grid(&mut grid, &w, 20, 4);
+    }
+    if !spec.obstacles.is_empty() {
+        push(&mut grid, &w, &half0, spec);
+        smooth_grid(&mut grid, &w, 6, 2);
+        push(&mut grid, &w, &half0, spec);
+    }
+    let s = fibre_lengths(&grid);
+    let length = s[FINE_U];
+    // Half-thickness per fine row: the profile, capped so that no offset folds
+    // (half-thickness times curvature at most 0.6, along u and across v).
+    let mut cap = vec![f64::INFINITY; FINE_U + 1];
+    for i in 1..FINE_U {
+        for j in 1..FINE_V {
+            let n = normal_at(&grid, i, j);
+            let du = 0.5 * ((grid[i + 1][j] - grid[i][j]).norm() + (grid[i][j] - grid[i - 1][j]).norm());
+            let dv = 0.5 * ((grid[i][j + 1] - grid[i][j]).norm() + (grid[i][j] - grid[i][j - 1]).norm());
+            let au = (grid[i + 1][j].coords + grid[i - 1][j].coords - grid[i][j].coords * 2.0) / (du * du).max(1e-18);
+            let av = (grid[i][j + 1].coords + grid[i][j - 1].coords - grid[i][j].coords * 2.0) / (dv * dv).max(1e-18);
+            let k = au.dot(&n).abs().max(av.dot(&n).abs());
+            let l = lens(fine_v[j]);
+            if k > 0.0 && l > 0.0 {
+                cap[i] = cap[i].min(0.6 / (k * l));
             }
         }
     }
-    let s = fibre_len(&grid);
-    let length = s[FINE_U];
-    let profile = |x: f64| profile_in(x, length);
-    // Normals of the mid-surface.
-    let normal_at = |i: usize, j: usize| -> V3 {
-        let du = grid[(i + 1).min(FINE_U)][j] - grid[i.saturating_sub(1)][j];
-        let dv = grid[i][(j + 1).min(FINE_V)] - grid[i][j.saturating_sub(1)];
-        let n = du.cross(&dv);
-        let l = n.norm();
-        if l > 1e-15 { n / l } else { V3::z() }
-    };
-    // Rings: uniform in arc length of the profile curve (s, H(s)).
+    let half: Vec<f64> = (0..=FINE_U)
+        .map(|i| {
+            let lo = i.saturating_sub(4);
+            let hi = (i + 4).min(FINE_U);
+            let c = cap[lo..=hi].iter().copied().fold(f64::INFINITY, f64::min);
+            profile(s[i], length).min(c)
+        })
+        .collect();
+    // Rings: uniform in arc length of the profile curve (s, half).
     let mut prof = vec![0.0];
     for i in 1..=FINE_U {
         let ds = s[i] - s[i - 1];
-        let dh = profile(s[i]) - profile(s[i - 1]);
+        let dh = half[i] - half[i - 1];
         let last = prof[i - 1];
         prof.push(last + (ds * ds + dh * dh).sqrt());
     }
     let prof_len = prof[FINE_U];
     let rings = ((prof_len / spec.edge).round() as usize).max(4);
-    // Widths and ring vertex count.
-    let width_of = |row: &Vec<P3>| -> Vec<f64> {
-        let mut w = vec![0.0];
+    let width_of = |row: &[P3]| -> Vec<f64> {
+        let mut acc = vec![0.0];
         for j in 1..row.len() {
-            let last = w[j - 1];
-            w.push(last + (row[j] - row[j - 1]).norm());
+            let last = acc[j - 1];
+            acc.push(last + (row[j] - row[j - 1]).norm());
         }
-        w
+        acc
     };
     let max_w = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).fold(0.0, f64::max);
     let half_n = (((max_w + half_t * 1.2) / spec.edge).round() as usize).max(3);
     let n_ring = 2 * half_n;
 
-    // Interpolate the fine grid at fractional (fu, v-by-width).
-    let sample = |fu: f64| -> (Vec<P3>, Vec<V3>, Vec<f64>, f64) {
+    // One ring at fractional fine row `fu`: mid-surface row, normals, widths, half-thickness.
+    struct Row {
+        pts: Vec<P3>,
+        nrm: Vec<V3>,
+        w: Vec<f64>,
+        h: f64,
+    }
+    let row_at = |fu: f64| -> Row {
         let i = (fu.floor() as usize).min(FINE_U - 1);
         let t = fu - i as f64;
-        let row: Vec<P3> = (0..=FINE_V).map(|j| grid[i][j] + (grid[i + 1][j] - grid[i][j]) * t).collect();
+        let pts: Vec<P3> = (0..=FINE_V).map(|j| grid[i][j] + (grid[i + 1][j] - grid[i][j]) * t).collect();
         let nrm: Vec<V3> = (0..=FINE_V)
             .map(|j| {
-                let n = normal_at(i, j) * (1.0 - t) + normal_at(i + 1, j) * t;
+                let n = normal_at(&grid, i, j) * (1.0 - t) + normal_at(&grid, i + 1, j) * t;
                 let l = n.norm();
                 if l > 1e-15 { n / l } else { V3::z() }
             })
             .collect();
-        let w = width_of(&row);
-        let sh = s[i] + (s[i + 1] - s[i]) * t;
-        (row, nrm, w, profile(sh))
+        let w = width_of(&pts);
+        Row { pts, nrm, w, h: half[i] + (half[i + 1] - half[i]) * t }
     };
-    let locate = |w: &Vec<f64>, x: f64| -> (usize, f64) {
-        let mut j = 0;
-        while j + 2 < w.len() && w[j + 1] < x {
-            j += 1;
-        }
-        let t = if w[j + 1] > w[j] { ((x - w[j]) / (w[j + 1] - w[j])).clamp(0.0, 1.0) } else { 0.0 };
-        (j, t)
-    };
-
-    let mut mesh = TriMesh::default();
-    let mut spheres = Vec::new();
-    let mut ring_ids: Vec<Vec<u32>> = Vec::with_capacity(rings + 1);
-    for r in 0..=rings {
+    let ring_row = |r: usize| -> Row {
         let target = prof_len * r as f64 / rings as f64;
         let mut i = 0;
         while i + 1 < FINE_U && prof[i + 1] < target {
             i += 1;
         }
-        let t = if prof[i + 1] > prof[i] { ((target - prof[i]) / (prof[i + 1] - prof[i])).clamp(0.0, 1.0) } else { 0.0 };
-        let (row, nrm, w, h) = sample(i as f64 + t);
-        let h = if r == 0 || r == rings { 0.0 } else { h };
-        let width = *w.last().unwrap_or(&0.0);
-        // Lens half: arc-length resampling in the (width, thickness) plane.
+        let t = if prof[i + 1] > prof[i] {
+            ((target - prof[i]) / (prof[i + 1] - prof[i])).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        row_at(i as f64 + t)
+    };
+    // The half lens of a row: (fraction of the width, offset) pairs, by arc length.
+    let half_lens = |row: &Row| -> Vec<(f64, f64)> {
         const PHI: usize = 96;
-        let mut lens_s = vec![0.0];
-        let lens_pt = |k: usize| {
+        let width = *row.w.last().unwrap_or(&0.0);
+        let pt = |k: usize| {
             let phi = std::f64::consts::PI * k as f64 / PHI as f64;
-            (width * (1.0 - phi.cos()) * 0.5, h * phi.sin())
+            (width * (1.0 - phi.cos()) * 0.5, row.h * phi.sin())
         };
+        let mut acc = vec![0.0];
         for k in 1..=PHI {
-            let (a, b) = (lens_pt(k - 1), lens_pt(k));
-            let last = lens_s[k - 1];
-            lens_s.push(last + ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt());
+            let (a, b) = (pt(k - 1), pt(k));
+            let last = acc[k - 1];
+            acc.push(last + ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt());
         }
-        let lens_total = lens_s[PHI];
-        let mut half: Vec<(f64, f64)> = Vec::with_capacity(half_n + 1);
-        for k in 0..=half_n {
-            let target = lens_total * k as f64 / half_n as f64;
-            let mut q = 0;
-            while q + 1 < PHI && lens_s[q + 1] < target {
-                q += 1;
-            }
-            let tt = if lens_s[q + 1] > lens_s[q] { ((target - lens_s[q]) / (lens_s[q + 1] - lens_s[q])).clamp(0.0, 1.0) } else { 0.0 };
-            let (a, b) = (lens_pt(q), lens_pt(q + 1));
-            half.push((a.0 + (b.0 - a.0) * tt, a.1 + (b.1 - a.1) * tt));
+        let total = acc[PHI];
+        (0..=half_n)
+            .map(|k| {
+                let target = total * k as f64 / half_n as f64;
+                let mut q = 0;
+                while q + 1 < PHI && acc[q + 1] < target {
+                    q += 1;
+                }
+                let tt = if acc[q + 1] > acc[q] {
+                    ((target - acc[q]) / (acc[q + 1] - acc[q])).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let (a, b) = (pt(q), pt(q + 1));
+                let x = a.0 + (b.0 - a.0) * tt;
+                (if width > 0.0 { x / width } else { 0.0 }, a.1 + (b.1 - a.1) * tt)
+            })
+            .collect()
+    };
+    let place = |row: &Row, frac: f64, off: f64| -> P3 {
+        let width = *row.w.last().unwrap_or(&0.0);
+        let x = frac * width;
+        let mut j = 0;
+        while j + 2 < row.w.len() && row.w[j + 1] < x {
+            j += 1;
         }
-        let at = |x: f64, off: f64| -> P3 {
-            let (j, tt) = locate(&w, x);
-            let p = row[j] + (row[j + 1] - row[j]) * tt;
-            let n = nrm[j] * (1.0 - tt) + nrm[j + 1] * tt;
-            p + n.normalize() * off
-        };
+        let tt = if row.w[j + 1] > row.w[j] { ((x - row.w[j]) / (row.w[j + 1] - row.w[j])).clamp(0.0, 1.0) } else { 0.0 };
+        let p = row.pts[j] + (row.pts[j + 1] - row.pts[j]) * tt;
+        let n = row.nrm[j] * (1.0 - tt) + row.nrm[j + 1] * tt;
+        let nl = n.norm();
+        p + if nl > 1e-15 { n * (off / nl) } else { V3::zeros() }
+    };
+
+    let mut mesh = TriMesh::default();
+    let mut spheres = Vec::new();
+    let mut ring_ids: Vec<Vec<u32>> = Vec::with_capacity(rings + 1);
+    let rows: Vec<Row> = (0..=rings).map(ring_row).collect();
+    let lenses: Vec<Vec<(f64, f64)>> = rows.iter().map(half_lens).collect();
+    for r in 0..=rings {
+        let row = &rows[r];
         let mut ids = Vec::new();
         if r == 0 || r == rings {
-            for &(x, _) in &half {
+            // The ridge takes the width fractions of its neighbouring ring, so that the
+            // quads between them do not skew.
+            let nb = if r == 0 { &lenses[1] } else { &lenses[rings - 1] };
+            for &(frac, _) in nb {
                 ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(at(x, 0.0));
+                mesh.positions.push(place(row, frac, 0.0));
             }
         } else {
-            for (k, &(x, y)) in half.iter().enumerate().take(half_n + 1) {
-                let _ = k;
+            let hl = &lenses[r];
+            for &(frac, off) in hl {
                 ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(at(x, y));
+                mesh.positions.push(place(row, frac, off));
             }
-            for k in (1..half_n).rev() {
-                let (x, y) = half[k];
+            for &(frac, off) in hl[1..half_n].iter().rev() {
                 ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(at(x, -y));
+                mesh.positions.push(place(row, frac, -off));
             }
             // Spheres for the skin clearance: centres on the mid-surface.
-            let step = (h.max(spec.edge)).max(1e-4);
+            let width = *row.w.last().unwrap_or(&0.0);
+            let step = row.h.max(spec.edge).max(1e-4);
             let count = ((width / step).ceil() as usize).max(1);
             for k in 0..=count {
-                let x = width * k as f64 / count as f64;
-                let v = x / width.max(1e-12);
-                let rad = h * 2.0 * (v * (1.0 - v)).max(0.0).sqrt();
-                spheres.push((at(x, 0.0), rad));
+                let frac = k as f64 / count as f64;
+                spheres.push((place(row, frac, 0.0), row.h * lens(frac)));
             }
         }
         ring_ids.push(ids);

@@ -302,6 +302,11 @@ fn thickness(mesh: &TriMesh, origin: &Point, dir: &Vector3<f64>, skip: f64) -> O
     None
 }
 
+/// Whether `x` is below `t` or NaN.
+fn below(x: f64, t: f64) -> bool {
+    x.is_nan() || x < t
+}
+
 fn angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
 }
@@ -558,7 +563,7 @@ fn extrude_once(
     let mut passes = 0;
     for _ in 0..opts.relax_iterations {
         let bad: Vec<usize> = (0..protos.len())
-            .filter(|&i| alive[i] && !(min_sj(&protos[i], &dir, &depth) >= goal[i]))
+            .filter(|&i| alive[i] && below(min_sj(&protos[i], &dir, &depth), goal[i]))
             .collect();
         if bad.is_empty() {
             break;
@@ -603,7 +608,7 @@ fn extrude_once(
         if !alive[i] {
             continue;
         }
-        if !(min_sj(p, &dir, &depth) >= threshold) {
+        if below(min_sj(p, &dir, &depth), threshold) {
             stats.dropped_elements += 1;
             continue;
         }
@@ -763,7 +768,7 @@ mod tests {
                 .iter()
                 .map(|&i| out.mesh.nodes[i as usize])
                 .collect();
-            let on = |x: f64| x < 0.003 || x > 0.047;
+            let on = |x: f64| !(0.003..=0.047).contains(&x);
             if p.iter().any(|q| on(q.x) || on(q.y)) {
                 continue;
             }

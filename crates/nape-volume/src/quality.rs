@@ -430,7 +430,10 @@ pub fn summarize(mesh: &VolumeMesh, q: &[CellQuality]) -> QualitySummary {
         mean_radius_edge: re.map(|s| s.mean),
         min_dihedral_deg: dmin.map(|s| s.min),
         max_dihedral_deg: dmax.map(|s| s.max),
-        inverted_elements: q.iter().filter(|c| !(c.min_scaled_jacobian > 0.0)).count(),
+        inverted_elements: q
+            .iter()
+            .filter(|c| c.min_scaled_jacobian.is_nan() || c.min_scaled_jacobian <= 0.0)
+            .count(),
         histograms: Histograms {
             min_scaled_jacobian: Histogram::new(
                 q.iter().map(|c| c.min_scaled_jacobian),

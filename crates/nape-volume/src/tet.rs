@@ -95,7 +95,7 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
         .ok_or(VolumeError::Defect(nape_mesh::MeshDefect::Empty))?;
     let centre = nalgebra::center(&lo, &hi);
     let diag = (hi - lo).norm();
-    if !(diag > 0.0) {
+    if diag.is_nan() || diag <= 0.0 {
         return Err(VolumeError::Degenerate(tri.face_count()));
     }
     let scale = 1.0 / diag;

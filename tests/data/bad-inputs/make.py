@@ -184,6 +184,9 @@ case("four-d.off", "4OFF\n3 1 0\n0 0 0 0\n1 0 0 0\n0 1 0 0\n3 0 1 2\n", "4-D or 
 case("short-face.off", OFF_QUAD + "4 0 1 2\n", ":7: face declares 4 corners but lists only 3",
      "a face line missing a corner")
 
+case("binary-garbage.off", bytes(range(0, 256, 3)) * 2, ":1: expected the OFF header",
+     "binary bytes in an .off file")
+
 # ---------------------------------------------------------------- glTF
 POS = struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0)
 
@@ -223,6 +226,8 @@ def glb(json_text, bin_bytes=None, version=2, length=None):
 
 
 case("empty.gltf", b"", "the file is empty", "a zero-byte file")
+case("binary-garbage.gltf", bytes(range(255, 0, -2)) * 2, ":1: invalid glTF JSON: expected value",
+     "binary bytes in a .gltf file")
 case("invalid-json.gltf", '{"asset": {"version": "2.0"},\n "nodes": [\n', ":3: invalid glTF JSON",
      "JSON cut short")
 case("not-a-gltf-document.gltf", '{"hello": "world"}\n', "invalid glTF JSON",

@@ -331,7 +331,10 @@ fn run(cli: &Cli) -> Result<String> {
     let summary = nape_volume::summarize(&mesh, &per_cell);
     timings.quality = secs(t2.elapsed());
     // No inverted or flat element ever leaves the tool.
-    if summary.inverted_elements > 0 || !(summary.min_volume_m3 > 0.0) {
+    if summary.inverted_elements > 0
+        || summary.min_volume_m3.is_nan()
+        || summary.min_volume_m3 <= 0.0
+    {
         bail!(
             "{}: the mesh has {} inverted or flat elements (min scaled Jacobian {:.3}); nothing written",
             common.surface.display(),

@@ -1,4 +1,5 @@
 //! The `nape-volume` binary: reports, exit codes, errors on bad surfaces, atomic outputs.
+#![allow(clippy::unwrap_used)] // Test code: a failed unwrap is a failed test.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

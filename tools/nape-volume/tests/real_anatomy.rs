@@ -5,6 +5,7 @@
 //! into valid meshes (every corner positive); the neck part of the descending trapezius
 //! tetrahedralizes with 1000 mm³ / 2.0, its volume equals the surface's to 0.1 % and every
 //! tet is within the max volume. The counts are printed next to the paper's.
+#![allow(clippy::unwrap_used)] // Test code: a failed unwrap is a failed test.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
