@@ -79,6 +79,9 @@ pub struct PhantomPart {
     pub name: String,
     /// The surface, in metres, one group named after the stem.
     pub mesh: SurfaceMesh,
+    /// For a muscle, the stems of the parts it attaches to (its ends lie a little inside
+    /// them); empty for bones and the skin.
+    pub attachments: Vec<String>,
     /// Dirt injected into this part (all zero unless generated with `dirty`).
     pub dirt: DirtReport,
 }
@@ -234,6 +237,7 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
             side: Side::None,
             name: b.name.to_string(),
             mesh: to_surface(m, b.stem, s),
+            attachments: Vec::new(),
             dirt: DirtReport::default(),
         });
     }
@@ -242,12 +246,18 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         for (side, mesh) in [(Side::Left, m.muscle.mesh.clone()), (Side::Right, mirrored(&m.muscle.mesh))] {
             let stem = format!("{base}-{}", side.name());
             let name = format!("{} {}", if side == Side::Left { "Left" } else { "Right" }, muscle_name(m.role));
+            let attachments = m
+                .attachments
+                .iter()
+                .map(|a| if side == Side::Right { a.replace("-left", "-right") } else { a.to_string() })
+                .collect();
             parts.push(PhantomPart {
                 mesh: to_surface(&mesh, &stem, s),
                 stem,
                 role: m.role,
                 side,
                 name,
+                attachments,
                 dirt: DirtReport::default(),
             });
         }
@@ -258,6 +268,7 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         side: Side::None,
         name: "Skin (head, neck and shoulders bust)".into(),
         mesh: to_surface(&skin_mesh, "skin", s),
+        attachments: Vec::new(),
         dirt: DirtReport::default(),
     });
     parts.sort_by_key(|p| (p.role, p.side));

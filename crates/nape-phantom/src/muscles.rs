@@ -72,12 +72,17 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
 
     // Thyrohyoid: oblique line of the thyroid lamina to the greater horn of the hyoid.
     let th = {
+        let out = V3::new(0.81, -0.59, 0.0).normalize();
+        let origin = snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], out, 1.2 * MM);
+        let insertion = snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], V3::new(0.0, 0.0, -1.0), 1.0 * MM);
+        // The belly stands off the lamina by its half thickness and a gap.
+        let middle: Vec<P3> = origin
+            .iter()
+            .zip(&insertion)
+            .map(|(a, b)| nalgebra::center(a, b) + out * (4.5 * MM * lay.var.larynx))
+            .collect();
         let spec = MuscleSpec {
-            curves: vec![
-                CrossCurve::by_length(snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], V3::new(0.81, -0.59, 0.0), 1.2 * MM)),
-                CrossCurve::by_length(vec![lx(lay, 10.5, -50.0, 70.0), lx(lay, 21.0, -36.0, 72.0)]),
-                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], V3::new(0.0, 0.0, -1.0), 1.0 * MM)),
-            ],
+            curves: vec![CrossCurve::by_length(origin), CrossCurve::by_length(middle), CrossCurve::by_length(insertion)],
             thickness: 5.0 * MM * lay.var.larynx,
             ramps: [6.0 * MM, 6.0 * MM],
             free_ends: [0.2, 0.2],

@@ -30,19 +30,21 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         round: 30.0 * MM,
     };
     let sw = lay.var.shoulders;
-    // Upper torso: a dome for the shoulder slope over a chest cylinder.
-    let dome = Sdf::Ellipsoid {
-        c: mm(0.0, -20.0, -60.0),
+    let e = |c: P3, r: (f64, f64, f64)| Sdf::Ellipsoid {
+        c,
         axes: nalgebra::Matrix3::identity(),
-        r: V3::new(165.0 * sw, 100.0, 95.0) * MM,
+        r: V3::new(r.0, r.1, r.2) * MM,
     };
+    // Upper back and shoulder mass behind the neck, upper chest in front, chest below.
+    let back = e(mm(0.0, 22.0, -45.0), (150.0 * sw, 62.0, 55.0));
+    let front = e(mm(0.0, -45.0, -80.0), (135.0 * sw, 62.0, 45.0));
     let chest = Sdf::EllipticCylinder {
-        c: mm(0.0, -18.0, -140.0),
+        c: mm(0.0, -18.0, -130.0),
         axes: nalgebra::Matrix3::identity(),
-        rx: 145.0 * sw * MM,
+        rx: 158.0 * sw * MM,
         ry: 104.0 * MM,
-        hz: 80.0 * MM,
-        round: 30.0 * MM,
+        hz: 90.0 * MM,
+        round: 40.0 * MM,
     };
     let mut items = vec![
         // Scalp over the braincase; temples over the zygomatic arches; face and jaw; nose,
@@ -56,7 +58,8 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         ell((0.0, -50.0, -60.0), (44.0, 44.0, 24.0)),
         ell((0.0, 45.0, -10.0), (60.0, 40.0, 40.0)),
         neck,
-        dome,
+        back,
+        front,
         chest,
         // The face follows the facial skeleton and the jaw line.
         face.clone().offset(8.0 * MM),
@@ -66,9 +69,9 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         let m = |p: P3| P3::new(s * p.x, p.y, p.z);
         // Deltoid and the top of the shoulder.
         items.push(Sdf::Cone {
-            a: m(lay.girdle(70.0, 5.0, -10.0)),
-            b: m(lay.girdle(165.0, 5.0, -45.0)),
-            ra: 40.0 * MM,
+            a: m(lay.girdle(50.0, 12.0, 12.0)),
+            b: m(lay.girdle(165.0, 2.0, -32.0)),
+            ra: 36.0 * MM,
             rb: 36.0 * MM,
         });
     }

@@ -277,8 +277,9 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     }
     if !spec.obstacles.is_empty() {
         push(&mut grid, &w, &half0, spec);
-        smooth_grid(&mut grid, &w, 6, 2);
+        smooth_grid(&mut grid, &w, 12, 4);
         push(&mut grid, &w, &half0, spec);
+        smooth_grid(&mut grid, &w, 4, 2);
     }
     let s = fibre_lengths(&grid);
     let length = s[FINE_U];
@@ -299,14 +300,16 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
             }
         }
     }
-    let half: Vec<f64> = (0..=FINE_U)
-        .map(|i| {
-            let lo = i.saturating_sub(4);
-            let hi = (i + 4).min(FINE_U);
-            let c = cap[lo..=hi].iter().copied().fold(f64::INFINITY, f64::min);
-            profile(s[i], length).min(c)
-        })
-        .collect();
+    // The cap may change by at most 0.25 per unit length along the fibres, so the
+    // thickness never steps.
+    let mut env = cap.clone();
+    for i in 1..=FINE_U {
+        env[i] = env[i].min(env[i - 1] + 0.25 * (s[i] - s[i - 1]));
+    }
+    for i in (0..FINE_U).rev() {
+        env[i] = env[i].min(env[i + 1] + 0.25 * (s[i + 1] - s[i]));
+    }
+    let half: Vec<f64> = (0..=FINE_U).map(|i| profile(s[i], length).min(env[i])).collect();
     // Rings: uniform in arc length of the profile curve (s, half).
     let mut prof = vec![0.0];
     for i in 1..=FINE_U {

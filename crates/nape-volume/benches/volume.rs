@@ -10,17 +10,22 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nape_mesh::clean::{ClipRegion, CleanProfile, DecimateTarget, HalfSpace, clean};
+use nape_mesh::clean::{CleanProfile, ClipRegion, DecimateTarget, HalfSpace, clean};
 use nape_mesh::{LengthUnit, SurfaceMesh};
 use nape_volume::{ExtrudeOptions, TetOptions, extrude, tetrahedralize};
 
 fn load(file: &str, profile: &CleanProfile) -> Option<SurfaceMesh> {
-    let path = nape_fixtures::anatomy_path().join("bodyparts3d/obj").join(file);
+    let path = nape_fixtures::anatomy_path()
+        .join("bodyparts3d/obj")
+        .join(file);
     if !path.is_file() {
         return None;
     }
-    let raw = nape_meshio::read_mesh(&path, &nape_meshio::ReadOptions::new(LengthUnit::Millimetre))
-        .unwrap();
+    let raw = nape_meshio::read_mesh(
+        &path,
+        &nape_meshio::ReadOptions::new(LengthUnit::Millimetre),
+    )
+    .unwrap();
     Some(clean(&raw, profile).unwrap().0)
 }
 
@@ -30,7 +35,10 @@ fn bench_volume(c: &mut Criterion) {
             point_m: [0.0, 0.0, 1.38],
             normal: [0.0, 0.0, -1.0],
         }])),
-        decimate: Some(DecimateTarget { max_faces: Some(2300), max_error_m: None }),
+        decimate: Some(DecimateTarget {
+            max_faces: Some(2300),
+            max_error_m: None,
+        }),
         ..CleanProfile::default()
     };
     let Some(trapezius) = load("FJ1521.obj", &neck) else {
@@ -41,7 +49,9 @@ fn bench_volume(c: &mut Criterion) {
         return;
     };
     let mut group = c.benchmark_group("volume");
-    group.sample_size(10).measurement_time(Duration::from_secs(3));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(3));
     group.bench_function("tet trapezius neck (1000 mm3, q2.0, -Y)", |b| {
         b.iter(|| tetrahedralize(black_box(&trapezius), &TetOptions::default()).unwrap())
     });
@@ -57,7 +67,10 @@ fn bench_volume(c: &mut Criterion) {
         group.bench_function(format!("extrude {name} (2.5 mm)"), |b| {
             b.iter(|| extrude(black_box(&surface), &ExtrudeOptions::default()).unwrap())
         });
-        let target = ExtrudeOptions { target_elements: Some(paper), ..ExtrudeOptions::default() };
+        let target = ExtrudeOptions {
+            target_elements: Some(paper),
+            ..ExtrudeOptions::default()
+        };
         group.bench_function(format!("extrude {name} (target {paper})"), |b| {
             b.iter(|| extrude(black_box(&surface), &target).unwrap())
         });

@@ -32,6 +32,19 @@ use crate::error::VolumeError;
 use crate::mesh::{Cell, CellKind, Point, VolumeMesh};
 use crate::quality::corner_scaled_jacobians;
 
+/// How the extruded triangles are turned into quads (the bases of hexahedra).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QuadStrategy {
+    /// Pair adjacent triangles into quads where the quad is convex and near rectangular;
+    /// the unpaired triangles become wedges (the surface keeps its vertices).
+    #[default]
+    PairTriangles,
+    /// Split each triangle into three quads at its edge midpoints and centroid: every element
+    /// is a hexahedron (three per triangle), on a surface with added vertices.
+    SplitTriangles,
+}
+
 /// Options for [`extrude`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExtrudeOptions {
@@ -51,6 +64,8 @@ pub struct ExtrudeOptions {
     /// Two triangles make a quad when each quad corner angle is within this many degrees of
     /// 90°.
     pub quad_angle_tolerance_deg: f64,
+    /// How the triangles become quads.
+    pub quads: QuadStrategy,
     /// Maximum number of relaxation passes.
     pub relax_iterations: u32,
     /// Decimate the surface first so that the element count lands near this number.
@@ -68,6 +83,7 @@ impl Default for ExtrudeOptions {
             max_thickness_fraction: 0.45,
             min_scaled_jacobian: 0.1,
             quad_angle_tolerance_deg: 60.0,
+            quads: QuadStrategy::PairTriangles,
             relax_iterations: 30,
             target_elements: None,
             body: 0,
@@ -197,7 +213,9 @@ pub fn extrude(
     let mut best: Option<(usize, ExtrudeOutcome)> = None;
     let mut last_error = None;
     let mut t = (target * 3).clamp(8, n);
-    for _ in 0..16 {
+    let mut lo: Option<(usize, usize)> = None;
+    let mut hi: Option<(usize, usize)> = None;
+    for _ in 0..24 {
         let Some(dec) = (if t >= n {
             Some(tri.clone())
         } else {
@@ -239,11 +257,26 @@ pub fn extrude(
         if elements.abs_diff(target) * 50 <= target {
             break;
         }
-        let next = if elements == 0 {
-            (tris as f64 * 1.15) as usize + 1
-        } else {
-            // Damped multiplicative step towards the target.
-            (tris as f64 * (target as f64 / elements as f64).powf(0.9)).round() as usize
+        // Bracket the target between the finest level below it and the coarsest above it,
+        // then interpolate inside the bracket; before that, step multiplicatively.
+        if elements > 0 {
+            if elements < target && lo.is_none_or(|(lt, _)| tris > lt) {
+                lo = Some((tris, elements));
+            }
+            if elements > target && hi.is_none_or(|(ht, _)| tris < ht) {
+                hi = Some((tris, elements));
+            }
+        }
+        let next = match (lo, hi) {
+            (Some((lt, le)), Some((ht, he))) => {
+                if ht <= lt + 2 {
+                    break;
+                }
+                let f = (target - le) as f64 / (he - le).max(1) as f64;
+                ((lt as f64 + f * (ht - lt) as f64).round() as usize).clamp(lt + 1, ht - 1)
+            }
+            _ if elements == 0 => (tris as f64 * 1.05) as usize + 1,
+            _ => (tris as f64 * target as f64 / elements as f64).round() as usize,
         };
         let next = next.clamp(8, n);
         if next == t || (next >= n && t >= n) {
@@ -317,7 +350,7 @@ fn extrude_once(
     excluded: &[bool],
     opts: &ExtrudeOptions,
 ) -> Result<(VolumeMesh, ExtrudeStats), VolumeError> {
-    let pos = &tri.positions;
+    let mut pos: Vec<Point> = tri.positions.clone();
     let faces: Vec<[u32; 3]> = tri.faces.iter().map(|f| [f[0], f[1], f[2]]).collect();
     let mut stats = ExtrudeStats {
         surface_triangles: faces.len(),
@@ -348,7 +381,7 @@ fn extrude_once(
             }
         }
     }
-    let vn: Vec<Vector3<f64>> = vn
+    let mut vn: Vec<Vector3<f64>> = vn
         .iter()
         .map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros))
         .collect();
@@ -369,53 +402,20 @@ fn extrude_once(
         .collect();
     stats.selected_faces = selected.iter().filter(|&&s| s).count();
 
-    // Pair selected triangles into quads, best quads first.
-    let mut edge_faces: HashMap<(u32, u32), usize> = HashMap::new();
-    for (fi, t) in faces.iter().enumerate() {
-        for k in 0..3 {
-            edge_faces.insert((t[k], t[(k + 1) % 3]), fi);
-        }
-    }
-    let tol = opts.quad_angle_tolerance_deg;
-    let mut candidates: Vec<(f64, usize, usize, [u32; 4])> = Vec::new();
-    for (f1, t) in faces.iter().enumerate() {
-        if !selected[f1] {
-            continue;
-        }
-        for k in 0..3 {
-            let (u, v, w1) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            let Some(&f2) = edge_faces.get(&(v, u)) else {
-                continue;
-            };
-            if f2 <= f1 || !selected[f2] {
-                continue;
-            }
-            let Some(&w2) = faces[f2].iter().find(|&&x| x != u && x != v) else {
-                continue;
-            };
-            if angle(&face_normals[f1], &face_normals[f2]) > limit {
-                continue;
-            }
-            let quad = [u, w2, v, w1];
-            if let Some(score) = quad_score(pos, &quad, tol) {
-                candidates.push((score, f1, f2, quad));
-            }
-        }
-    }
-    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut paired = vec![false; faces.len()];
-    let mut quads: Vec<[u32; 4]> = Vec::new();
-    for (_, f1, f2, quad) in candidates {
-        if !paired[f1] && !paired[f2] {
-            paired[f1] = true;
-            paired[f2] = true;
-            quads.push(quad);
-        }
-    }
-    let singles: Vec<[u32; 3]> = (0..faces.len())
-        .filter(|&f| selected[f] && !paired[f])
-        .map(|f| faces[f])
-        .collect();
+    let (quads, singles) = match opts.quads {
+        QuadStrategy::PairTriangles => pair_triangles(
+            &pos,
+            &faces,
+            &face_normals,
+            &selected,
+            limit,
+            opts.quad_angle_tolerance_deg,
+        ),
+        QuadStrategy::SplitTriangles => (
+            split_triangles(&mut pos, &mut vn, &faces, &selected),
+            Vec::new(),
+        ),
+    };
     stats.quads = quads.len();
     stats.single_triangles = singles.len();
 
@@ -430,7 +430,10 @@ fn extrude_once(
     let diag = tri.bounds().map_or(0.0, |(lo, hi)| (hi - lo).norm());
     let skip = 1e-7 * diag.max(1e-9);
     let trimesh = TriMesh::new(
-        pos.iter().map(|p| PVector::new(p.x, p.y, p.z)).collect(),
+        tri.positions
+            .iter()
+            .map(|p| PVector::new(p.x, p.y, p.z))
+            .collect(),
         faces.clone(),
     )
     .map_err(|e| VolumeError::Extrusion(format!("cannot build the ray-cast structure: {e:?}")))?;
@@ -647,6 +650,105 @@ fn extrude_once(
     Ok((mesh, stats))
 }
 
+/// Pairs adjacent selected triangles into quads, best (most rectangular) quads first;
+/// returns the quads and the selected triangles left unpaired.
+fn pair_triangles(
+    pos: &[Point],
+    faces: &[[u32; 3]],
+    face_normals: &[Vector3<f64>],
+    selected: &[bool],
+    limit: f64,
+    tol: f64,
+) -> (Vec<[u32; 4]>, Vec<[u32; 3]>) {
+    let mut edge_faces: HashMap<(u32, u32), usize> = HashMap::new();
+    for (fi, t) in faces.iter().enumerate() {
+        for k in 0..3 {
+            edge_faces.insert((t[k], t[(k + 1) % 3]), fi);
+        }
+    }
+    let mut candidates: Vec<(f64, usize, usize, [u32; 4])> = Vec::new();
+    for (f1, t) in faces.iter().enumerate() {
+        if !selected[f1] {
+            continue;
+        }
+        for k in 0..3 {
+            let (u, v, w1) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            let Some(&f2) = edge_faces.get(&(v, u)) else {
+                continue;
+            };
+            if f2 <= f1 || !selected[f2] {
+                continue;
+            }
+            let Some(&w2) = faces[f2].iter().find(|&&x| x != u && x != v) else {
+                continue;
+            };
+            if angle(&face_normals[f1], &face_normals[f2]) > limit {
+                continue;
+            }
+            let quad = [u, w2, v, w1];
+            if let Some(score) = quad_score(pos, &quad, tol) {
+                candidates.push((score, f1, f2, quad));
+            }
+        }
+    }
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut paired = vec![false; faces.len()];
+    let mut quads: Vec<[u32; 4]> = Vec::new();
+    for (_, f1, f2, quad) in candidates {
+        if !paired[f1] && !paired[f2] {
+            paired[f1] = true;
+            paired[f2] = true;
+            quads.push(quad);
+        }
+    }
+    let singles: Vec<[u32; 3]> = (0..faces.len())
+        .filter(|&f| selected[f] && !paired[f])
+        .map(|f| faces[f])
+        .collect();
+    (quads, singles)
+}
+
+/// Splits every selected triangle into three quads (corner, edge midpoint, centroid, edge
+/// midpoint), appending the midpoints (shared between neighbours) and centroids to `pos`
+/// with interpolated normals in `vn`. Every element then is a hexahedron.
+fn split_triangles(
+    pos: &mut Vec<Point>,
+    vn: &mut Vec<Vector3<f64>>,
+    faces: &[[u32; 3]],
+    selected: &[bool],
+) -> Vec<[u32; 4]> {
+    let mut midpoints: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut quads = Vec::new();
+    for (f, t) in faces.iter().enumerate() {
+        if !selected[f] {
+            continue;
+        }
+        let mut mid = |a: u32, b: u32, pos: &mut Vec<Point>, vn: &mut Vec<Vector3<f64>>| -> u32 {
+            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let (pa, pb) = (pos[a as usize], pos[b as usize]);
+                pos.push(nalgebra::center(&pa, &pb));
+                let n = vn[a as usize] + vn[b as usize];
+                vn.push(n.try_normalize(0.0).unwrap_or_else(Vector3::zeros));
+                (pos.len() - 1) as u32
+            })
+        };
+        let m = [
+            mid(t[0], t[1], pos, vn),
+            mid(t[1], t[2], pos, vn),
+            mid(t[2], t[0], pos, vn),
+        ];
+        let [a, b, c] = t.map(|i| pos[i as usize].coords);
+        pos.push(Point::from((a + b + c) / 3.0));
+        let n = vn[t[0] as usize] + vn[t[1] as usize] + vn[t[2] as usize];
+        vn.push(n.try_normalize(0.0).unwrap_or_else(Vector3::zeros));
+        let g = (pos.len() - 1) as u32;
+        for k in 0..3 {
+            quads.push([t[k], m[k], g, m[(k + 2) % 3]]);
+        }
+    }
+    quads
+}
+
 /// A quad's score (worst corner angle deviation from 90°, degrees), or `None` if it is not
 /// a convex quad within `tol` degrees of rectangular at every corner.
 fn quad_score(pos: &[Point], q: &[u32; 4], tol: f64) -> Option<f64> {
@@ -736,6 +838,28 @@ mod tests {
         );
         assert!((out.stats.offset_max_m - 2.5e-3).abs() < 1e-12);
         assert_eq!(out.stats.clamped_rays, 0);
+    }
+
+    #[test]
+    fn split_mode_makes_only_hexes_over_the_same_footprint() {
+        let s = box_surface(0.04, 0.03, 0.02, 8);
+        let pair = extrude(&s, &ExtrudeOptions::default()).unwrap();
+        let opts = ExtrudeOptions {
+            quads: QuadStrategy::SplitTriangles,
+            ..ExtrudeOptions::default()
+        };
+        let split = extrude(&s, &opts).unwrap();
+        let (a, b) = (
+            summarize(&pair.mesh, &mesh_quality(&pair.mesh)),
+            summarize(&split.mesh, &mesh_quality(&split.mesh)),
+        );
+        assert_eq!(b.elements.wedge, 0);
+        assert_eq!(b.elements.hexahedron, 3 * split.stats.selected_faces);
+        assert_eq!(split.stats.selected_faces, 2 * a.elements.hexahedron);
+        assert!((a.volume_m3 - b.volume_m3).abs() < 1e-12 * a.volume_m3.max(1.0));
+        // Split right triangles of the 5 × 3.75 mm grid give quads with corners down to
+        // about 27° (sin ≈ 0.45).
+        assert!(b.min_scaled_jacobian > 0.4, "{b:?}");
     }
 
     #[test]

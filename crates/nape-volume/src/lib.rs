@@ -20,7 +20,7 @@ pub mod vtu;
 
 pub use check::check_solid_surface;
 pub use error::VolumeError;
-pub use extrude::{ExtrudeOptions, ExtrudeOutcome, ExtrudeStats, extrude};
+pub use extrude::{ExtrudeOptions, ExtrudeOutcome, ExtrudeStats, QuadStrategy, extrude};
 
 pub use mesh::{Cell, CellKind, Point, VolumeMesh, VolumeMeshDefect};
 pub use quality::{CellQuality, QualitySummary, mesh_quality, summarize};

@@ -30,7 +30,8 @@ use nape_mesh::LengthUnit;
 use nape_volume::quality::QualitySummary;
 use nape_volume::tetgen_sys::isolate::{self, Worker};
 use nape_volume::{
-    ExtrudeOptions, ExtrudeStats, TetOptions, TetRunner, VolumeMesh, VtuData, VtuEncoding,
+    ExtrudeOptions, ExtrudeStats, QuadStrategy, TetOptions, TetRunner, VolumeMesh, VtuData,
+    VtuEncoding,
 };
 use serde::Serialize;
 
@@ -121,9 +122,21 @@ struct ExtrudeArgs {
     /// relaxation are dropped.
     #[arg(long, default_value_t = ExtrudeOptions::default().min_scaled_jacobian)]
     min_scaled_jacobian: f64,
+    /// How triangles become hexahedron bases: pair adjacent triangles (the rest become
+    /// wedges), or split each triangle into three quads (hexahedra only).
+    #[arg(long, value_enum, default_value_t = Quads::Pair)]
+    quads: Quads,
     /// Quad corners may deviate this many degrees from 90° for two triangles to pair.
     #[arg(long, default_value_t = ExtrudeOptions::default().quad_angle_tolerance_deg)]
     quad_angle_tolerance: f64,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Quads {
+    /// Pair adjacent triangles into quads; unpaired triangles become wedges.
+    Pair,
+    /// Split every triangle into three quads: hexahedra only.
+    Split,
 }
 
 #[derive(Debug, Args)]
@@ -259,6 +272,10 @@ fn run(cli: &Cli) -> Result<String> {
                 max_thickness_fraction: a.thickness_fraction,
                 min_scaled_jacobian: a.min_scaled_jacobian,
                 quad_angle_tolerance_deg: a.quad_angle_tolerance,
+                quads: match a.quads {
+                    Quads::Pair => QuadStrategy::PairTriangles,
+                    Quads::Split => QuadStrategy::SplitTriangles,
+                },
                 target_elements: a.target_elements,
                 body: common.body_id,
                 ..ExtrudeOptions::default()
@@ -274,6 +291,7 @@ fn run(cli: &Cli) -> Result<String> {
                 "max_thickness_fraction": opts.max_thickness_fraction,
                 "min_scaled_jacobian": opts.min_scaled_jacobian,
                 "quad_angle_tolerance_deg": opts.quad_angle_tolerance_deg,
+                "quads": opts.quads,
                 "relax_iterations": opts.relax_iterations,
                 "units": common.units.symbol(),
                 "group": common.group,

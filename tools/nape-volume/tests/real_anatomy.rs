@@ -56,7 +56,11 @@ fn strap_muscles_and_scm_extrude_into_valid_meshes() {
     for (file, name, paper) in STRAP_MUSCLES {
         let surface = cleaned(&anatomy, file, &CleanProfile::default(), dir.path());
         let s = surface.to_str().unwrap();
-        for target in [None, Some(paper)] {
+        for (target, quads) in [
+            (None, "pair"),
+            (Some(paper), "pair"),
+            (Some(paper), "split"),
+        ] {
             let out = dir.path().join(format!("{file}.vtu"));
             let rep = dir.path().join(format!("{file}.json"));
             let mut args = vec![
@@ -64,6 +68,8 @@ fn strap_muscles_and_scm_extrude_into_valid_meshes() {
                 s,
                 "--offset",
                 "2.5mm",
+                "--quads",
+                quads,
                 "--out",
                 out.to_str().unwrap(),
                 "--report",
@@ -83,12 +89,15 @@ fn strap_muscles_and_scm_extrude_into_valid_meshes() {
             assert!(hex > 0, "{name}: no hexahedra: {stdout}");
             assert_eq!(r["inverted_elements"].as_u64(), Some(0));
             println!(
-                "{name:26} target {:>5}: {hex:5} hex {wedge:5} wedge (paper {paper} hex), surface {} tris, min SJ {sj:.3}, mesh {:.3} s, stats {}",
+                "{name:26} {quads:5} target {:>5}: {hex:5} hex {wedge:5} wedge (paper {paper} hex), surface {} tris, min SJ {sj:.3}, mesh {:.3} s, stats {}",
                 t.as_deref().unwrap_or("-"),
                 r["extrusion"]["surface_triangles"],
                 r["timings_s"]["mesh"].as_f64().unwrap(),
                 r["extrusion"],
             );
+            if quads == "split" {
+                assert_eq!(wedge, 0, "{name}: split mode makes only hexahedra");
+            }
             if let Some(t) = target {
                 let total = (hex + wedge) as usize;
                 assert!(
