@@ -285,14 +285,31 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     let length = s[FINE_U];
     // Half-thickness per fine row: the profile, capped so that no offset folds
     // (half-thickness times curvature at most 0.6, along u and across v).
+    let width_of = |row: &[P3]| -> Vec<f64> {
+        let mut acc = vec![0.0];
+        for j in 1..row.len() {
+            let last = acc[j - 1];
+            acc.push(last + (row[j] - row[j - 1]).norm());
+        }
+        acc
+    };
+    // Curvature over a stencil about one half-thickness wide (finer stencils only see the
+    // noise of the pushes).
+    let du_mean = length / FINE_U as f64;
+    let dv_mean = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).sum::<f64>()
+        / ((FINE_U + 1) * FINE_V) as f64;
+    let ku = ((half_t / du_mean.max(1e-12)).ceil() as usize).clamp(1, FINE_U / 8);
+    let kv = ((half_t / dv_mean.max(1e-12)).ceil() as usize).clamp(1, FINE_V / 8);
     let mut cap = vec![f64::INFINITY; FINE_U + 1];
-    for i in 1..FINE_U {
-        for j in 1..FINE_V {
+    for i in ku..=FINE_U - ku {
+        for j in kv..=FINE_V - kv {
             let n = normal_at(&grid, i, j);
-            let du = 0.5 * ((grid[i + 1][j] - grid[i][j]).norm() + (grid[i][j] - grid[i - 1][j]).norm());
-            let dv = 0.5 * ((grid[i][j + 1] - grid[i][j]).norm() + (grid[i][j] - grid[i][j - 1]).norm());
-            let au = (grid[i + 1][j].coords + grid[i - 1][j].coords - grid[i][j].coords * 2.0) / (du * du).max(1e-18);
-            let av = (grid[i][j + 1].coords + grid[i][j - 1].coords - grid[i][j].coords * 2.0) / (dv * dv).max(1e-18);
+            let (a, c) = (grid[i - ku][j], grid[i + ku][j]);
+            let du = 0.5 * (a - c).norm();
+            let (b, d) = (grid[i][j - kv], grid[i][j + kv]);
+            let dv = 0.5 * (b - d).norm();
+            let au = (a.coords + c.coords - grid[i][j].coords * 2.0) / (du * du).max(1e-18);
+            let av = (b.coords + d.coords - grid[i][j].coords * 2.0) / (dv * dv).max(1e-18);
             let k = au.dot(&n).abs().max(av.dot(&n).abs());
             let l = lens(fine_v[j]);
             if k > 0.0 && l > 0.0 {
@@ -310,69 +327,46 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         env[i] = env[i].min(env[i + 1] + 0.25 * (s[i + 1] - s[i]));
     }
     let half: Vec<f64> = (0..=FINE_U).map(|i| profile(s[i], length).min(env[i])).collect();
-    // Rings: uniform in arc length of the profile curve (s, half).
+    if std::env::var("PHANTOM_SWEEP").is_ok() {
+        let pr: Vec<String> = (0..=FINE_U).step_by(10).map(|i| format!("{:.1}/{:.1}", profile(s[i], length) * 1e3, env[i].min(1.0) * 1e3)).collect();
+        eprintln!("SWEEP length {:.1} mm: {}", length * 1e3, pr.join(" "));
+    }
+    // Rings: uniform in arc length of the profile curve (mean fibre length, half).
+    let cols = [0, FINE_V / 4, FINE_V / 2, 3 * FINE_V / 4, FINE_V];
     let mut prof = vec![0.0];
     for i in 1..=FINE_U {
-        let ds = s[i] - s[i - 1];
+        let ds = cols.iter().map(|&j| (grid[i][j] - grid[i - 1][j]).norm()).sum::<f64>() / cols.len() as f64;
         let dh = half[i] - half[i - 1];
         let last = prof[i - 1];
         prof.push(last + (ds * ds + dh * dh).sqrt());
     }
     let prof_len = prof[FINE_U];
     let rings = ((prof_len / spec.edge).round() as usize).max(4);
-    let width_of = |row: &[P3]| -> Vec<f64> {
-        let mut acc = vec![0.0];
-        for j in 1..row.len() {
-            let last = acc[j - 1];
-            acc.push(last + (row[j] - row[j - 1]).norm());
-        }
-        acc
-    };
-    let max_w = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).fold(0.0, f64::max);
-    let half_n = (((max_w + half_t * 1.2) / spec.edge).round() as usize).max(3);
+    let mean_w = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).sum::<f64>() / (FINE_U + 1) as f64;
+    let half_n = (((mean_w + half_t * 1.2) / spec.edge).round() as usize).max(3);
     let n_ring = 2 * half_n;
 
-    // One ring at fractional fine row `fu`: mid-surface row, normals, widths, half-thickness.
-    struct Row {
-        pts: Vec<P3>,
-        nrm: Vec<V3>,
-        w: Vec<f64>,
-        h: f64,
-    }
-    let row_at = |fu: f64| -> Row {
-        let i = (fu.floor() as usize).min(FINE_U - 1);
-        let t = fu - i as f64;
-        let pts: Vec<P3> = (0..=FINE_V).map(|j| grid[i][j] + (grid[i + 1][j] - grid[i][j]) * t).collect();
-        let nrm: Vec<V3> = (0..=FINE_V)
-            .map(|j| {
-                let n = normal_at(&grid, i, j) * (1.0 - t) + normal_at(&grid, i + 1, j) * t;
-                let l = n.norm();
-                if l > 1e-15 { n / l } else { V3::z() }
-            })
-            .collect();
-        let w = width_of(&pts);
-        Row { pts, nrm, w, h: half[i] + (half[i + 1] - half[i]) * t }
-    };
-    let ring_row = |r: usize| -> Row {
-        let target = prof_len * r as f64 / rings as f64;
-        let mut i = 0;
-        while i + 1 < FINE_U && prof[i + 1] < target {
-            i += 1;
+    // Vertices along the rings sit at one common set of `v` values, so that the ring-to-ring
+    // edges follow the fibres. The set comes from the average width distribution (the mean
+    // over the rows of the arc-length fraction at each `v`) and the lens of the thickest row.
+    let rows_w: Vec<Vec<f64>> = grid.iter().map(|r| width_of(r)).collect();
+    let mut mean_frac = vec![0.0; FINE_V + 1];
+    let mut mean_width = 0.0;
+    for w in &rows_w {
+        let total = w[FINE_V].max(1e-12);
+        for j in 0..=FINE_V {
+            mean_frac[j] += w[j] / total / (FINE_U + 1) as f64;
         }
-        let t = if prof[i + 1] > prof[i] {
-            ((target - prof[i]) / (prof[i + 1] - prof[i])).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        row_at(i as f64 + t)
-    };
-    // The half lens of a row: (fraction of the width, offset) pairs, by arc length.
-    let half_lens = |row: &Row| -> Vec<(f64, f64)> {
+        mean_width += w[FINE_V] / (FINE_U + 1) as f64;
+    }
+    mean_frac[FINE_V] = 1.0;
+    let h_max = half.iter().copied().fold(0.0, f64::max);
+    // Half lens of the representative row: width fraction and lens factor per vertex.
+    let lens_frac: Vec<(f64, f64)> = {
         const PHI: usize = 96;
-        let width = *row.w.last().unwrap_or(&0.0);
         let pt = |k: usize| {
             let phi = std::f64::consts::PI * k as f64 / PHI as f64;
-            (width * (1.0 - phi.cos()) * 0.5, row.h * phi.sin())
+            (mean_width * (1.0 - phi.cos()) * 0.5, h_max * phi.sin())
         };
         let mut acc = vec![0.0];
         for k in 1..=PHI {
@@ -393,59 +387,81 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
                 } else {
                     0.0
                 };
-                let (a, b) = (pt(q), pt(q + 1));
-                let x = a.0 + (b.0 - a.0) * tt;
-                (if width > 0.0 { x / width } else { 0.0 }, a.1 + (b.1 - a.1) * tt)
+                let phi = std::f64::consts::PI * (q as f64 + tt) / PHI as f64;
+                let frac = (1.0 - phi.cos()) * 0.5;
+                (frac, phi.sin())
             })
             .collect()
     };
-    let place = |row: &Row, frac: f64, off: f64| -> P3 {
-        let width = *row.w.last().unwrap_or(&0.0);
-        let x = frac * width;
+    // Fine-grid v coordinate (index + fraction) of each width fraction.
+    let v_of = |frac: f64| -> f64 {
         let mut j = 0;
-        while j + 2 < row.w.len() && row.w[j + 1] < x {
+        while j + 1 < FINE_V && mean_frac[j + 1] < frac {
             j += 1;
         }
-        let tt = if row.w[j + 1] > row.w[j] { ((x - row.w[j]) / (row.w[j + 1] - row.w[j])).clamp(0.0, 1.0) } else { 0.0 };
-        let p = row.pts[j] + (row.pts[j + 1] - row.pts[j]) * tt;
-        let n = row.nrm[j] * (1.0 - tt) + row.nrm[j + 1] * tt;
-        let nl = n.norm();
-        p + if nl > 1e-15 { n * (off / nl) } else { V3::zeros() }
+        let d = mean_frac[j + 1] - mean_frac[j];
+        let t = if d > 0.0 { ((frac - mean_frac[j]) / d).clamp(0.0, 1.0) } else { 0.0 };
+        j as f64 + t
     };
+    let v_k: Vec<f64> = lens_frac.iter().map(|&(f, _)| v_of(f)).collect();
+    // Mid-surface point and unit normal at fractional fine indices.
+    let surface = |fu: f64, fv: f64| -> (P3, V3) {
+        let i = (fu.floor() as usize).min(FINE_U - 1);
+        let j = (fv.floor() as usize).min(FINE_V - 1);
+        let (tu, tv) = (fu - i as f64, fv - j as f64);
+        let bil = |a: V3, b: V3, c: V3, d: V3| a * ((1.0 - tu) * (1.0 - tv)) + b * (tu * (1.0 - tv)) + c * (tu * tv) + d * ((1.0 - tu) * tv);
+        let p = bil(grid[i][j].coords, grid[i + 1][j].coords, grid[i + 1][j + 1].coords, grid[i][j + 1].coords);
+        let n = bil(normal_at(&grid, i, j), normal_at(&grid, i + 1, j), normal_at(&grid, i + 1, j + 1), normal_at(&grid, i, j + 1));
+        let l = n.norm();
+        (P3::from(p), if l > 1e-15 { n / l } else { V3::z() })
+    };
+    // Fine row (fractional) and half-thickness of each ring.
+    let ring_u: Vec<(f64, f64)> = (0..=rings)
+        .map(|r| {
+            let target = prof_len * r as f64 / rings as f64;
+            let mut i = 0;
+            while i + 1 < FINE_U && prof[i + 1] < target {
+                i += 1;
+            }
+            let t = if prof[i + 1] > prof[i] {
+                ((target - prof[i]) / (prof[i + 1] - prof[i])).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let h = if r == 0 || r == rings { 0.0 } else { half[i] + (half[i + 1] - half[i]) * t };
+            (i as f64 + t, h)
+        })
+        .collect();
 
     let mut mesh = TriMesh::default();
     let mut spheres = Vec::new();
     let mut ring_ids: Vec<Vec<u32>> = Vec::with_capacity(rings + 1);
-    let rows: Vec<Row> = (0..=rings).map(ring_row).collect();
-    let lenses: Vec<Vec<(f64, f64)>> = rows.iter().map(half_lens).collect();
-    for r in 0..=rings {
-        let row = &rows[r];
+    for (r, &(fu, h)) in ring_u.iter().enumerate() {
         let mut ids = Vec::new();
+        let mut put = |p: P3, mesh: &mut TriMesh| {
+            ids.push(mesh.positions.len() as u32);
+            mesh.positions.push(p);
+        };
         if r == 0 || r == rings {
-            // The ridge takes the width fractions of its neighbouring ring, so that the
-            // quads between them do not skew.
-            let nb = if r == 0 { &lenses[1] } else { &lenses[rings - 1] };
-            for &(frac, _) in nb {
-                ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(place(row, frac, 0.0));
+            for &fv in &v_k {
+                put(surface(fu, fv).0, &mut mesh);
             }
         } else {
-            let hl = &lenses[r];
-            for &(frac, off) in hl {
-                ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(place(row, frac, off));
+            for (k, &fv) in v_k.iter().enumerate() {
+                let (p, n) = surface(fu, fv);
+                put(p + n * (h * lens_frac[k].1), &mut mesh);
             }
-            for &(frac, off) in hl[1..half_n].iter().rev() {
-                ids.push(mesh.positions.len() as u32);
-                mesh.positions.push(place(row, frac, -off));
+            for k in (1..half_n).rev() {
+                let (p, n) = surface(fu, v_k[k]);
+                put(p - n * (h * lens_frac[k].1), &mut mesh);
             }
             // Spheres for the skin clearance: centres on the mid-surface.
-            let width = *row.w.last().unwrap_or(&0.0);
-            let step = row.h.max(spec.edge).max(1e-4);
-            let count = ((width / step).ceil() as usize).max(1);
+            let step = h.max(spec.edge).max(1e-4);
+            let count = ((mean_width / step).ceil() as usize).max(1);
             for k in 0..=count {
                 let frac = k as f64 / count as f64;
-                spheres.push((place(row, frac, 0.0), row.h * lens(frac)));
+                let fv = v_of(frac);
+                spheres.push((surface(fu, fv).0, h * lens(frac)));
             }
         }
         ring_ids.push(ids);

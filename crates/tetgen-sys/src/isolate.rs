@@ -230,9 +230,10 @@ fn describe_status(status: &std::process::ExitStatus) -> String {
 mod tests {
     use super::*;
 
-    /// Runs as the worker when the test binary is re-executed with the worker variables set
-    /// (the parent runs exactly this test); otherwise does nothing.
+    /// The worker entry point of the tests below: they re-execute this test binary running
+    /// only this (ignored) test, with the worker variables set. Not a test by itself.
     #[test]
+    #[ignore = "worker entry point for the isolation tests, run by them"]
     fn worker_entry() {
         if is_worker_invocation() {
             std::process::exit(worker_main_from_env());
@@ -243,6 +244,7 @@ mod tests {
         Worker::current_exe()
             .unwrap()
             .arg("--exact")
+            .arg("--include-ignored")
             .arg("isolate::tests::worker_entry")
             .arg("--nocapture")
             .arg("--test-threads=1")
