@@ -8,7 +8,10 @@ use std::path::PathBuf;
 pub fn bin_dir() -> PathBuf {
     // Test executables live in target/<profile>/deps/.
     let exe = std::env::current_exe().unwrap_or_default();
-    exe.parent().and_then(|deps| deps.parent()).map(PathBuf::from).unwrap_or_default()
+    exe.parent()
+        .and_then(|deps| deps.parent())
+        .map(PathBuf::from)
+        .unwrap_or_default()
 }
 
 /// The path of a built tool, or an explanation of how to build it.

@@ -1,6 +1,8 @@
 //! The main job end to end: `nape run pipelines/default.toml` generates the phantom with
 //! real-data dirt, cleans it, and a second run with nothing changed skips every stage.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::process::Command;
 
 use nape_fixtures::workspace_root;
@@ -25,7 +27,10 @@ fn default_pipeline_cleans_the_dirty_phantom_and_reruns_nothing() {
     let log = String::from_utf8_lossy(&first.stdout).into_owned()
         + &String::from_utf8_lossy(&first.stderr);
     assert!(first.status.success(), "{log}");
-    assert!(log.contains("anatomy: running") && log.contains("clean: running"), "{log}");
+    assert!(
+        log.contains("anatomy: running") && log.contains("clean: running"),
+        "{log}"
+    );
 
     let report: Vec<Value> = serde_json::from_str(
         &std::fs::read_to_string(out.path().join("clean/report.json")).unwrap(),
@@ -43,9 +48,10 @@ fn default_pipeline_cleans_the_dirty_phantom_and_reruns_nothing() {
         }
         assert!(e["volume_m3"].as_f64().unwrap() > 0.0, "{what}");
         let changed = e["changes"].as_array().unwrap().iter().any(|c| {
-            c.as_object().unwrap().iter().any(|(k, v)| {
-                k != "operation" && k != "input" && v.as_u64().is_some_and(|n| n > 0)
-            })
+            c.as_object()
+                .unwrap()
+                .iter()
+                .any(|(k, v)| k != "operation" && k != "input" && v.as_u64().is_some_and(|n| n > 0))
         });
         repaired += usize::from(changed);
     }
@@ -54,7 +60,10 @@ fn default_pipeline_cleans_the_dirty_phantom_and_reruns_nothing() {
     let second = run();
     let log2 = String::from_utf8_lossy(&second.stdout).into_owned();
     assert!(second.status.success(), "{log2}");
-    assert!(log2.contains("anatomy: up to date") && log2.contains("clean: up to date"), "{log2}");
+    assert!(
+        log2.contains("anatomy: up to date") && log2.contains("clean: up to date"),
+        "{log2}"
+    );
 }
 
 #[test]
@@ -72,5 +81,8 @@ fn dry_run_explains_and_runs_nothing() {
     let log = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{log}");
     assert!(log.contains("would run (never run)"), "{log}");
-    assert!(std::fs::read_dir(out.path()).unwrap().next().is_none(), "dry run wrote files");
+    assert!(
+        std::fs::read_dir(out.path()).unwrap().next().is_none(),
+        "dry run wrote files"
+    );
 }

@@ -311,8 +311,10 @@ impl Manifest {
 
     /// Reads and parses the manifest at `path`.
     pub fn load(path: &Path) -> Result<Manifest, ManifestError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ManifestError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ManifestError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
@@ -323,7 +325,10 @@ impl Manifest {
     }
 
     fn validate(&self, path: &Path) -> Result<(), ManifestError> {
-        let invalid = |message: String| ManifestError::Invalid { path: path.to_path_buf(), message };
+        let invalid = |message: String| ManifestError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        };
         if self.mesh.is_empty() {
             return Err(invalid("no [[mesh]] entries".into()));
         }
@@ -365,7 +370,9 @@ impl Manifest {
         for m in &self.mesh {
             map.entry((m.role, m.side)).or_default().push(m);
         }
-        map.into_iter().map(|((role, side), meshes)| Body { role, side, meshes }).collect()
+        map.into_iter()
+            .map(|((role, side), meshes)| Body { role, side, meshes })
+            .collect()
     }
 
     /// The entries with this role (any side).
@@ -481,7 +488,10 @@ mod tests {
     fn paired_role_without_side_is_rejected() {
         let bad = SMALL.replace("side = \"left\"", "side = \"none\"");
         let err = Manifest::parse(&bad, Path::new("m.toml")).unwrap_err();
-        assert!(err.to_string().contains("needs side left or right"), "{err}");
+        assert!(
+            err.to_string().contains("needs side left or right"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -494,7 +504,10 @@ mod tests {
     fn embedded_bodyparts3d_manifest_covers_every_role_of_the_model() {
         let m = Manifest::parse(BODYPARTS3D_MANIFEST, Path::new("bodyparts3d.toml")).unwrap();
         for role in Role::ALL {
-            assert!(m.with_role(role).next().is_some(), "no mesh for role {role}");
+            assert!(
+                m.with_role(role).next().is_some(),
+                "no mesh for role {role}"
+            );
         }
         assert_eq!(m.with_role(Role::Skull).count(), 21);
         assert_eq!(m.with_role(Role::Base).count(), 24);

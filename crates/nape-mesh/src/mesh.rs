@@ -89,7 +89,10 @@ impl SurfaceMesh {
         triangles: impl IntoIterator<Item = [u32; 3]>,
         group: &str,
     ) -> Self {
-        let mut mesh = SurfaceMesh { positions, ..Self::default() };
+        let mut mesh = SurfaceMesh {
+            positions,
+            ..Self::default()
+        };
         let g = mesh.group_index(group);
         for t in triangles {
             mesh.push_face(&t, g);
@@ -131,7 +134,12 @@ impl SurfaceMesh {
     pub fn check(&self) -> Result<(), MeshDefect> {
         for (vertex, p) in self.positions.iter().enumerate() {
             if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                return Err(MeshDefect::NonFinite { vertex, x: p.x, y: p.y, z: p.z });
+                return Err(MeshDefect::NonFinite {
+                    vertex,
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                });
             }
         }
         if self.faces.is_empty() {
@@ -140,7 +148,10 @@ impl SurfaceMesh {
         let n = self.positions.len();
         for (face, poly) in self.faces.iter().enumerate() {
             if poly.len() < 3 {
-                return Err(MeshDefect::TooFewCorners { face, corners: poly.len() });
+                return Err(MeshDefect::TooFewCorners {
+                    face,
+                    corners: poly.len(),
+                });
             }
             if let Some(&index) = poly.iter().find(|&&i| i as usize >= n) {
                 return Err(MeshDefect::IndexOutOfRange {
@@ -157,10 +168,17 @@ impl SurfaceMesh {
                 group_count: self.groups.len(),
             });
         }
-        if let Some((face, &group)) =
-            self.face_groups.iter().enumerate().find(|&(_, &g)| g as usize >= self.groups.len())
+        if let Some((face, &group)) = self
+            .face_groups
+            .iter()
+            .enumerate()
+            .find(|&(_, &g)| g as usize >= self.groups.len())
         {
-            return Err(MeshDefect::BadGroup { face, group, group_count: self.groups.len() });
+            return Err(MeshDefect::BadGroup {
+                face,
+                group,
+                group_count: self.groups.len(),
+            });
         }
         Ok(())
     }
@@ -287,9 +305,11 @@ impl SurfaceMesh {
     /// Axis-aligned bounds `(min, max)`, or `None` for a mesh without vertices.
     pub fn bounds(&self) -> Option<(Point, Point)> {
         let first = *self.positions.first()?;
-        Some(self.positions.iter().fold((first, first), |(lo, hi), p| {
-            (lo.inf(p), hi.sup(p))
-        }))
+        Some(
+            self.positions
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
+        )
     }
 
     /// Total surface area in m².
@@ -307,7 +327,9 @@ impl SurfaceMesh {
     /// closed mesh oriented outward. Computed about the centroid of the bounds so that it is
     /// accurate far from the origin.
     pub fn signed_volume(&self) -> f64 {
-        let Some((lo, hi)) = self.bounds() else { return 0.0 };
+        let Some((lo, hi)) = self.bounds() else {
+            return 0.0;
+        };
         let o = nalgebra::center(&lo, &hi);
         self.triangles()
             .map(|(t, _)| {
@@ -327,10 +349,19 @@ mod tests {
         let positions = (0..8)
             .map(|i| Point::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
             .collect();
-        let mut m = SurfaceMesh { positions, ..Default::default() };
+        let mut m = SurfaceMesh {
+            positions,
+            ..Default::default()
+        };
         let g = m.group_index("cube");
-        for q in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
-        {
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
             m.push_face(&q, g);
         }
         m
@@ -358,10 +389,20 @@ mod tests {
     fn check_reports_nan_and_bad_index() {
         let mut m = cube();
         m.positions[3].y = f64::NAN;
-        assert!(matches!(m.check(), Err(MeshDefect::NonFinite { vertex: 3, .. })));
+        assert!(matches!(
+            m.check(),
+            Err(MeshDefect::NonFinite { vertex: 3, .. })
+        ));
         let mut m = cube();
         m.faces[2][1] = 99;
-        assert!(matches!(m.check(), Err(MeshDefect::IndexOutOfRange { face: 2, index: 99, .. })));
+        assert!(matches!(
+            m.check(),
+            Err(MeshDefect::IndexOutOfRange {
+                face: 2,
+                index: 99,
+                ..
+            })
+        ));
         assert_eq!(SurfaceMesh::new().check(), Err(MeshDefect::Empty));
     }
 

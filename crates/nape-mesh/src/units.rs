@@ -113,6 +113,9 @@ mod tests {
     #[test]
     fn factors_are_exact_ratios() {
         assert_eq!(LengthUnit::Millimetre.metres() * 1000.0, 1.0);
-        assert_eq!(LengthUnit::Inch.metres() / LengthUnit::Millimetre.metres(), 25.4);
+        assert_eq!(
+            LengthUnit::Inch.metres() / LengthUnit::Millimetre.metres(),
+            25.4
+        );
     }
 }

@@ -121,6 +121,9 @@ impl Frame {
     }
 }
 
+/// Extension of the head about the condyles, in radians (7 degrees, chin up).
+pub(crate) const HEAD_EXTENSION: f64 = 7.0 * std::f64::consts::PI / 180.0;
+
 /// The kind of a vertebra, which decides its shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum VertebraKind {
@@ -301,7 +304,16 @@ impl Layout {
         }
         // The head sits on the atlas: condyle centres 1.5 mm + 5 mm above the lateral masses.
         let condyles = c1_frame.p(0.0, 4.0, c1_h * 0.5 + 1.5 + 5.0 * var.head);
-        let head = Frame::at(condyles, var.head);
+        // The head sits in slight extension (7 degrees, chin up) about the condyles, which
+        // keeps the chin above the mid-neck plane.
+        let (sn, cs) = HEAD_EXTENSION.sin_cos();
+        let head = Frame {
+            o: condyles,
+            ex: V3::x(),
+            ey: V3::new(0.0, cs, -sn),
+            ez: V3::new(0.0, sn, cs),
+            scale: var.head,
+        };
         // Larynx frame: on the midline at the C4 level, 2 mm in front of nothing in
         // particular: the larynx coordinates below are given relative to (0, 0, z_C4).
         let c4 = vertebrae.iter().find(|v| v.label == "C4").map_or(P3::origin(), |v| v.frame.o);

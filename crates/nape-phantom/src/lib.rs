@@ -181,7 +181,10 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
                 return None;
             }
             let (h, edge) = b.spacing();
-            Some(polygonize(&b.sdf, &b.sdf.bounds(), &PolygonizeOptions { h: h / density, edge: edge / density }))
+            // Below the default resolution the lattice coarsens more slowly than the target
+            // edge, so that thin processes survive.
+            let lattice = h / density.max(1.0) * (1.0 / density.min(1.0)).powf(0.25);
+            Some(polygonize(&b.sdf, &b.sdf.bounds(), &PolygonizeOptions { h: lattice, edge: edge / density }))
         })
         .collect();
     let mut bone_meshes: Vec<TriMesh> = Vec::with_capacity(bone_defs.len());

@@ -79,13 +79,13 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let middle: Vec<P3> = origin
             .iter()
             .zip(&insertion)
-            .map(|(a, b)| nalgebra::center(a, b) + out * (4.5 * MM * lay.var.larynx))
+            .map(|(a, b)| nalgebra::center(a, b) + out * (5.5 * MM * lay.var.larynx))
             .collect();
         let spec = MuscleSpec {
             curves: vec![CrossCurve::by_length(origin), CrossCurve::by_length(middle), CrossCurve::by_length(insertion)],
-            thickness: 5.0 * MM * lay.var.larynx,
-            ramps: [6.0 * MM, 6.0 * MM],
-            free_ends: [0.2, 0.2],
+            thickness: 6.0 * MM * lay.var.larynx,
+            ramps: [7.0 * MM, 7.0 * MM],
+            free_ends: [0.3, 0.3],
             layer: None,
             obstacles: obstacles(bones, &[]),
             clearance: 1.0 * MM,
@@ -165,16 +165,29 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let c7 = find(bones, "c7");
         let t1 = find(bones, "t1");
         let t2 = find(bones, "t2");
+        // Each spinous tip holds the ridge over about 5 mm.
+        let around = |bone: &Sdf, p: P3| {
+            [2.5, 0.0, -2.5].map(|dz| snap(bone, p + V3::z() * (dz * MM), V3::y(), 1.5 * MM))
+        };
+        let [c7a, c7b, c7c] = around(c7, tip("C7"));
+        let [t1a, t1b, t1c] = around(t1, tip("T1"));
+        let [t2a, t2b, t2c] = around(t2, tip("T2"));
         let origin = CrossCurve::with_knots(
             vec![
                 snap(cranium, head.p(30.0, 62.0, 30.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
                 snap(cranium, head.p(2.0, 72.0, 38.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
                 mm(2.0, 50.0, 88.0 * lay.var.neck_length),
-                snap(c7, tip("C7"), V3::y(), 1.5 * MM),
-                snap(t1, tip("T1"), V3::y(), 1.5 * MM),
-                snap(t2, tip("T2"), V3::y(), 1.5 * MM),
+                c7a,
+                c7b,
+                c7c,
+                t1a,
+                t1b,
+                t1c,
+                t2a,
+                t2b,
+                t2c,
             ],
-            vec![0.0, 0.08, 0.33, 0.58, 0.8, 1.0],
+            vec![0.0, 0.08, 0.33, 0.56, 0.58, 0.60, 0.78, 0.8, 0.82, 0.97, 0.985, 1.0],
         );
         let insertion = CrossCurve::with_knots(
             vec![

@@ -18,7 +18,12 @@ pub(crate) const MUSCLE_CLEARANCE: f64 = 6.0 * MM;
 pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     let h = &lay.head;
     let g = lay.var.neck_girth;
-    let ell = |c: (f64, f64, f64), r: (f64, f64, f64)| Sdf::ellipsoid(h.p(c.0, c.1, c.2), V3::new(h.l(r.0), h.l(r.1), h.l(r.2)));
+    let head_axes = nalgebra::Matrix3::from_rows(&[h.ex.transpose(), h.ey.transpose(), h.ez.transpose()]);
+    let ell = |c: (f64, f64, f64), r: (f64, f64, f64)| Sdf::Ellipsoid {
+        c: h.p(c.0, c.1, c.2),
+        axes: head_axes,
+        r: V3::new(h.l(r.0), h.l(r.1), h.l(r.2)),
+    };
     let top = lay.landmarks.c1_top_z / MM + 20.0;
     let bottom = -35.0;
     let neck = Sdf::EllipticCylinder {
@@ -48,14 +53,13 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     };
     let mut items = vec![
         // Scalp over the braincase; temples over the zygomatic arches; face and jaw; nose,
-        // lips; under the chin; the nape below the occiput.
+        // lips; the nape below the occiput.
         ell((0.0, -19.5, 70.0), (82.0, 104.0, 91.0)),
         ell((0.0, -50.0, 22.0), (74.0, 42.0, 32.0)),
         ell((0.0, -78.0, 12.0), (64.0, 52.0, 46.0)),
         ell((0.0, -62.0, -34.0), (58.0, 58.0, 34.0)),
         Sdf::Cone { a: h.p(0.0, -122.0, 42.0), b: h.p(0.0, -140.0, 14.0), ra: h.l(8.0), rb: h.l(10.0) },
         ell((0.0, -118.0, -20.0), (26.0, 12.0, 14.0)),
-        ell((0.0, -50.0, -60.0), (44.0, 44.0, 24.0)),
         ell((0.0, 45.0, -10.0), (60.0, 40.0, 40.0)),
         neck,
         back,
@@ -69,9 +73,9 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         let m = |p: P3| P3::new(s * p.x, p.y, p.z);
         // Deltoid and the top of the shoulder.
         items.push(Sdf::Cone {
-            a: m(lay.girdle(50.0, 12.0, 12.0)),
+            a: m(lay.girdle(50.0, 14.0, -6.0)),
             b: m(lay.girdle(165.0, 2.0, -32.0)),
-            ra: 36.0 * MM,
+            ra: 32.0 * MM,
             rb: 36.0 * MM,
         });
     }

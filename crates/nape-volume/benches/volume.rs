@@ -1,7 +1,7 @@
-//! Meshing speed on the real muscles (issue 3: each under 2 s on 2 cores): TetGen on the
-//! neck part of the descending trapezius (1000 mm³, radius-edge 2.0, surface kept), and the
-//! hexahedral extrusion (2.5 mm, one segment) of both sternocleidomastoids, sternohyoids and
+//! Extrusion speed on the real muscles (issue 3: each under 2 s on 2 cores): the hexahedral
+//! extrusion (2.5 mm, one segment) of both sternocleidomastoids, sternohyoids and
 //! thyrohyoids, at full resolution and in target mode (the paper's 91 / 90 / 152).
+//! TetGen's benchmark is in the nape-volume tool (`tools/nape-volume/benches/tet.rs`).
 //! Surfaces are cleaned in setup with `nape_mesh::clean::clean`, outside the timing.
 //! Skips (with a note) when the anatomy is not present.
 #![allow(clippy::unwrap_used)] // Benchmark code: a failed unwrap aborts the run.
@@ -10,9 +10,9 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nape_mesh::clean::{CleanProfile, ClipRegion, DecimateTarget, HalfSpace, clean};
+use nape_mesh::clean::{CleanProfile, clean};
 use nape_mesh::{LengthUnit, SurfaceMesh};
-use nape_volume::{ExtrudeOptions, TetOptions, extrude, tetrahedralize};
+use nape_volume::{ExtrudeOptions, extrude};
 
 fn load(file: &str, profile: &CleanProfile) -> Option<SurfaceMesh> {
     let path = nape_fixtures::anatomy_path()
@@ -30,31 +30,17 @@ fn load(file: &str, profile: &CleanProfile) -> Option<SurfaceMesh> {
 }
 
 fn bench_volume(c: &mut Criterion) {
-    let neck = CleanProfile {
-        clip: Some(ClipRegion::HalfSpaces(vec![HalfSpace {
-            point_m: [0.0, 0.0, 1.38],
-            normal: [0.0, 0.0, -1.0],
-        }])),
-        decimate: Some(DecimateTarget {
-            max_faces: Some(2300),
-            max_error_m: None,
-        }),
-        ..CleanProfile::default()
-    };
-    let Some(trapezius) = load("FJ1521.obj", &neck) else {
+    if load("FJ1573.obj", &CleanProfile::default()).is_none() {
         eprintln!(
             "SKIP volume benchmarks: real anatomy not found at {}",
             nape_fixtures::anatomy_path().display()
         );
         return;
-    };
+    }
     let mut group = c.benchmark_group("volume");
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(3));
-    group.bench_function("tet trapezius neck (1000 mm3, q2.0, -Y)", |b| {
-        b.iter(|| tetrahedralize(black_box(&trapezius), &TetOptions::default()).unwrap())
-    });
     for (file, name, paper) in [
         ("FJ1573.obj", "left sternocleidomastoid", 91),
         ("FJ1595.obj", "right sternocleidomastoid", 91),

@@ -1,5 +1,6 @@
-//! The surface checks both meshers run first: a closed, manifold, consistently and outward
-//! oriented surface without degenerate faces or self-intersections.
+//! The surface checks both meshers run first (the extrusion in this crate and the TetGen
+//! driver of the `nape-volume` tool): a closed, manifold, consistently and outward oriented
+//! surface without degenerate faces or self-intersections.
 
 use nape_mesh::SurfaceMesh;
 use nape_mesh::topology::{MeshQuality, assess};

@@ -1,7 +1,6 @@
 //! The error type of every nape-volume operation.
 
 use nape_mesh::MeshDefect;
-use tetgen_sys::TetgenError;
 
 /// Why a volume mesh could not be made. Surface problems name what to fix (usually by
 /// running the surface through `nape-clean` first).
@@ -57,12 +56,6 @@ pub enum VolumeError {
     /// An option is out of range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
-    /// TetGen failed or aborted.
-    #[error("{0}")]
-    Tetgen(#[from] TetgenError),
-    /// TetGen returned a mesh that fails nape's checks.
-    #[error("TetGen returned an unusable mesh: {0}")]
-    BadTetgenOutput(String),
     /// The extrusion could not produce any valid element.
     #[error("extrusion failed: {0}")]
     Extrusion(String),

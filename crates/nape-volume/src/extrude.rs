@@ -776,6 +776,44 @@ mod tests {
     use super::*;
     use crate::quality::{mesh_quality, summarize};
 
+    /// A UV sphere of radius r at the origin (closed, outward).
+    fn sphere(r: f64, rings: usize, segments: usize) -> SurfaceMesh {
+        let mut pos = vec![Point::new(0.0, 0.0, r)];
+        for i in 1..rings {
+            let th = std::f64::consts::PI * i as f64 / rings as f64;
+            for j in 0..segments {
+                let ph = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
+                pos.push(Point::new(
+                    r * th.sin() * ph.cos(),
+                    r * th.sin() * ph.sin(),
+                    r * th.cos(),
+                ));
+            }
+        }
+        pos.push(Point::new(0.0, 0.0, -r));
+        let s = segments as u32;
+        let ring = |i: u32, j: u32| 1 + i * s + (j % s);
+        let south = pos.len() as u32 - 1;
+        let mut tris = Vec::new();
+        for j in 0..s {
+            tris.push([0, ring(0, j), ring(0, j + 1)]);
+        }
+        for i in 0..(rings as u32 - 2) {
+            for j in 0..s {
+                tris.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+                tris.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+            }
+        }
+        for j in 0..s {
+            tris.push([
+                south,
+                ring(rings as u32 - 2, j + 1),
+                ring(rings as u32 - 2, j),
+            ]);
+        }
+        SurfaceMesh::from_triangles(pos, tris, "sphere")
+    }
+
     /// A closed box [0,a]×[0,b]×[0,c] with each face split into n×n quads, as triangles.
     fn box_surface(a: f64, b: f64, c: f64, n: u32) -> SurfaceMesh {
         let mut pos: Vec<Point> = Vec::new();
@@ -907,7 +945,7 @@ mod tests {
 
     #[test]
     fn curved_surfaces_give_valid_elements_and_target_mode_lands_near_the_target() {
-        let s = crate::tet::tests::sphere(0.015, 24, 48);
+        let s = sphere(0.015, 24, 48);
         let out = extrude(&s, &ExtrudeOptions::default()).unwrap();
         let sum = summarize(&out.mesh, &mesh_quality(&out.mesh));
         // The pole triangles have 7.5° corners: their wedges score sin 7.5° / sin 60° = 0.15.

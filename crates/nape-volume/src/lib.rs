@@ -1,13 +1,14 @@
-//! Volume meshes for nape's finite-element muscles: linear tet, wedge and hex cells,
-//! ray-cast hexahedral extrusion of a muscle surface ([`extrude`]), TetGen
-//! tetrahedralization ([`tetrahedralize`]), element quality ([`quality`]), and export to
-//! VTU ([`vtu`]) and Gmsh `.msh` 4.1 ([`gmsh`]).
+//! Volume meshes for nape's finite-element muscles: linear tet, wedge and hex cells
+//! ([`VolumeMesh`]), the solid-surface checks every mesher runs first
+//! ([`check_solid_surface`]), ray-cast hexahedral extrusion of a muscle surface
+//! ([`extrude`]), element quality ([`quality`]), and export to VTU ([`vtu`]) and Gmsh
+//! `.msh` 4.1 ([`gmsh`]).
 //!
 //! Units: metres everywhere (volumes in m³). Cells use VTK's node order.
 //!
-//! **Licence:** this crate depends on `tetgen-sys`, which links TetGen (AGPL-3.0-or-later),
-//! so it is AGPL-3.0-or-later as well. Only `tetgen-sys`, this crate and the `nape-volume`
-//! tool carry that licence; nothing else in nape may depend on them.
+//! **Licence:** MIT OR Apache-2.0, like the rest of nape. This crate does not use TetGen:
+//! tetrahedralization lives in the `nape-volume` tool (`tools/nape-volume`), which, with
+//! `tetgen-sys`, is the only part of nape under TetGen's AGPL-3.0-or-later.
 
 pub mod check;
 pub mod error;
@@ -15,7 +16,6 @@ pub mod extrude;
 pub mod gmsh;
 pub mod mesh;
 pub mod quality;
-pub mod tet;
 pub mod vtu;
 
 pub use check::check_solid_surface;
@@ -24,6 +24,4 @@ pub use extrude::{ExtrudeOptions, ExtrudeOutcome, ExtrudeStats, QuadStrategy, ex
 
 pub use mesh::{Cell, CellKind, Point, VolumeMesh, VolumeMeshDefect};
 pub use quality::{CellQuality, QualitySummary, mesh_quality, summarize};
-pub use tet::{TetOptions, TetOutcome, TetRunner, tetrahedralize};
-pub use tetgen_sys;
 pub use vtu::{DataArray, DataValues, VtuData, VtuEncoding, write_vtu};

@@ -24,7 +24,9 @@ fn bodyparts3d_inputs() -> Option<Vec<PathBuf>> {
 }
 
 fn clean_all(c: &mut Criterion) {
-    let Some(inputs) = bodyparts3d_inputs() else { return };
+    let Some(inputs) = bodyparts3d_inputs() else {
+        return;
+    };
     let req = Request {
         inputs,
         units: LengthUnit::Millimetre,
@@ -35,7 +37,9 @@ fn clean_all(c: &mut Criterion) {
         size_check: SizeCheck::Anatomical,
     };
     let mut group = c.benchmark_group("nape-clean");
-    group.sample_size(10).measurement_time(Duration::from_secs(30));
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(30));
     group.bench_function("all_75_bodyparts3d_files_default_profile", |b| {
         b.iter(|| {
             let outcome = prepare(&req, &|| {}).expect("BodyParts3D cleans");

@@ -156,7 +156,10 @@ pub enum CleanToolError {
     #[error(transparent)]
     Manifest(#[from] ManifestError),
     /// The files of one body disagree on units or group.
-    #[error("{}: body {body} mixes units or groups across its files; split it or make them agree", manifest)]
+    #[error(
+        "{}: body {body} mixes units or groups across its files; split it or make them agree",
+        manifest
+    )]
     MixedBody {
         /// Where the manifest came from.
         manifest: String,
@@ -206,10 +209,16 @@ fn clean_one(
     path: &Path,
     req: &Request,
 ) -> Result<(SurfaceMesh, usize, usize, Vec<OperationReport>), CleanToolError> {
-    let opts = ReadOptions { units: req.units, group: req.group.clone() };
+    let opts = ReadOptions {
+        units: req.units,
+        group: req.group.clone(),
+    };
     let mesh = read_mesh(path, &opts)?;
     if req.size_check == SizeCheck::Anatomical {
-        let extent = mesh.bounds().map(|(lo, hi)| (hi - lo).norm()).unwrap_or(0.0);
+        let extent = mesh
+            .bounds()
+            .map(|(lo, hi)| (hi - lo).norm())
+            .unwrap_or(0.0);
         if !(PLAUSIBLE_EXTENT_M.0..=PLAUSIBLE_EXTENT_M.1).contains(&extent) {
             return Err(CleanToolError::ImplausibleSize {
                 path: path.to_path_buf(),
@@ -228,7 +237,10 @@ fn clean_one(
 
 /// The output path for an input: `<out>/<stem>.obj`.
 pub fn output_path(out_dir: &Path, input: &Path) -> PathBuf {
-    let stem = input.file_stem().map(|s| s.to_os_string()).unwrap_or_else(|| "mesh".into());
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_os_string())
+        .unwrap_or_else(|| "mesh".into());
     out_dir.join(stem).with_extension("obj")
 }
 
@@ -257,7 +269,10 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
         cleaned.push(r?);
     }
 
-    let mut outcome = Outcome { meshes: Vec::new(), reports: Vec::new() };
+    let mut outcome = Outcome {
+        meshes: Vec::new(),
+        reports: Vec::new(),
+    };
     match &req.merge {
         Some(name) => {
             let mut body = SurfaceMesh::new();
@@ -312,7 +327,10 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
                 seen.push((output.clone(), path));
                 let changes = ops
                     .into_iter()
-                    .map(|op| Change { input: None, report: ChangeReport::Clean(op) })
+                    .map(|op| Change {
+                        input: None,
+                        report: ChangeReport::Clean(op),
+                    })
                     .collect();
                 let report = report_for(
                     InputField::One(path.clone()),
@@ -361,17 +379,25 @@ fn report_for(
 /// Writes every cleaned mesh and `report.json` into `out_dir`. Each file is written
 /// atomically; the report is written last. `inputs` are scanned for licence statements that
 /// the outputs repeat.
-pub fn write(out_dir: &Path, inputs: &[PathBuf], outcome: &Outcome) -> Result<PathBuf, CleanToolError> {
-    std::fs::create_dir_all(out_dir)
-        .map_err(|source| CleanToolError::Report { path: out_dir.to_path_buf(), source })?;
+pub fn write(
+    out_dir: &Path,
+    inputs: &[PathBuf],
+    outcome: &Outcome,
+) -> Result<PathBuf, CleanToolError> {
+    std::fs::create_dir_all(out_dir).map_err(|source| CleanToolError::Report {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
     let header = attribution_header(inputs);
     for (path, mesh) in &outcome.meshes {
         nape_meshio::write_obj_with_header(path, mesh, &header).map_err(CleanToolError::Write)?;
     }
     let report_path = out_dir.join("report.json");
-    let mut json = serde_json::to_string_pretty(&outcome.reports).map_err(|e| {
-        CleanToolError::Report { path: report_path.clone(), source: std::io::Error::other(e) }
-    })?;
+    let mut json =
+        serde_json::to_string_pretty(&outcome.reports).map_err(|e| CleanToolError::Report {
+            path: report_path.clone(),
+            source: std::io::Error::other(e),
+        })?;
     json.push('\n');
     nape_meshio::write_file_atomically(&report_path, json.as_bytes())
         .map_err(CleanToolError::Write)?;
@@ -393,7 +419,9 @@ pub struct AnatomyRequest {
 }
 
 /// One request per body of the anatomy, each merging the body's files into `<body-id>.obj`.
-fn body_requests(req: &AnatomyRequest) -> Result<(Anatomy, Vec<(Request, MeshEntry)>), CleanToolError> {
+fn body_requests(
+    req: &AnatomyRequest,
+) -> Result<(Anatomy, Vec<(Request, MeshEntry)>), CleanToolError> {
     let anatomy = Anatomy::open(&req.anatomy_dir)?;
     let mut out = Vec::new();
     for body in anatomy.manifest.bodies() {
@@ -401,7 +429,11 @@ fn body_requests(req: &AnatomyRequest) -> Result<(Anatomy, Vec<(Request, MeshEnt
             continue;
         }
         let first = body.meshes[0];
-        if body.meshes.iter().any(|m| m.units != first.units || m.group != first.group) {
+        if body
+            .meshes
+            .iter()
+            .any(|m| m.units != first.units || m.group != first.group)
+        {
             return Err(CleanToolError::MixedBody {
                 manifest: anatomy.manifest_origin.clone(),
                 body: body.id(),
@@ -414,7 +446,11 @@ fn body_requests(req: &AnatomyRequest) -> Result<(Anatomy, Vec<(Request, MeshEnt
             role: body.role,
             side: body.side,
             units: nape_mesh::LengthUnit::Metre,
-            name: if body.meshes.len() == 1 { first.name.clone() } else { names.join(", ") },
+            name: if body.meshes.len() == 1 {
+                first.name.clone()
+            } else {
+                names.join(", ")
+            },
             group: None,
             part: None,
         };
@@ -458,11 +494,17 @@ pub fn prepare_anatomy(
     progress: &(dyn Fn() + Sync),
 ) -> Result<AnatomyOutcome, CleanToolError> {
     let (anatomy, bodies) = body_requests(req)?;
-    let results: Vec<_> = bodies.par_iter().map(|(r, _)| prepare(r, progress)).collect();
+    let results: Vec<_> = bodies
+        .par_iter()
+        .map(|(r, _)| prepare(r, progress))
+        .collect();
     let mut outcome = AnatomyOutcome {
         meshes: Vec::new(),
         reports: Vec::new(),
-        manifest: Manifest { anatomy: anatomy.manifest.anatomy.clone(), mesh: Vec::new() },
+        manifest: Manifest {
+            anatomy: anatomy.manifest.anatomy.clone(),
+            mesh: Vec::new(),
+        },
         inputs: Vec::new(),
     };
     for ((request, entry), result) in bodies.into_iter().zip(results) {
@@ -477,7 +519,10 @@ pub fn prepare_anatomy(
 
 /// Writes a cleaned anatomy: one OBJ per body, `report.json` and `manifest.toml`.
 pub fn write_anatomy(req: &AnatomyRequest, outcome: &AnatomyOutcome) -> Result<(), CleanToolError> {
-    let parts = Outcome { meshes: outcome.meshes.clone(), reports: outcome.reports.clone() };
+    let parts = Outcome {
+        meshes: outcome.meshes.clone(),
+        reports: outcome.reports.clone(),
+    };
     write(&req.out_dir, &outcome.inputs, &parts)?;
     let manifest_path = req.out_dir.join("manifest.toml");
     let text = format!(
@@ -495,10 +540,14 @@ pub fn write_anatomy(req: &AnatomyRequest, outcome: &AnatomyOutcome) -> Result<(
 pub fn attribution_header(inputs: &[PathBuf]) -> Vec<String> {
     let mut lines: Vec<String> = Vec::new();
     for path in inputs {
-        let Ok(bytes) = std::fs::read(path) else { continue };
+        let Ok(bytes) = std::fs::read(path) else {
+            continue;
+        };
         let head = &bytes[..bytes.len().min(4096)];
         for line in String::from_utf8_lossy(head).lines().take(30) {
-            let Some(comment) = line.trim().strip_prefix('#') else { continue };
+            let Some(comment) = line.trim().strip_prefix('#') else {
+                continue;
+            };
             let comment = comment.trim();
             let lower = comment.to_ascii_lowercase();
             let is_licence = ["licen", "attribut", "copyright", "(c)"]

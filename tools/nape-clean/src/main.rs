@@ -119,7 +119,9 @@ fn main() -> ExitCode {
 
 fn settings(cli: &Cli) -> Result<ProfileFile> {
     if let Some(jobs) = cli.jobs {
-        rayon::ThreadPoolBuilder::new().num_threads(jobs.max(1)).build_global()?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs.max(1))
+            .build_global()?;
     }
     let mut profile = match &cli.profile {
         Some(path) => ProfileFile::load(path)?,
@@ -130,7 +132,11 @@ fn settings(cli: &Cli) -> Result<ProfileFile> {
 }
 
 fn run(cli: &Cli, profile: ProfileFile) -> Result<()> {
-    let size_check = if cli.allow_any_size { SizeCheck::Off } else { SizeCheck::Anatomical };
+    let size_check = if cli.allow_any_size {
+        SizeCheck::Off
+    } else {
+        SizeCheck::Anatomical
+    };
 
     let count = if let Some(dir) = &cli.anatomy {
         let req = AnatomyRequest {
@@ -147,7 +153,9 @@ fn run(cli: &Cli, profile: ProfileFile) -> Result<()> {
         summarize(cli, &outcome.reports);
         n
     } else {
-        let Some(units) = cli.units else { bail!("--units is required") };
+        let Some(units) = cli.units else {
+            bail!("--units is required")
+        };
         let req = Request {
             inputs: cli.files.clone(),
             units,
@@ -165,7 +173,10 @@ fn run(cli: &Cli, profile: ProfileFile) -> Result<()> {
         outcome.reports.len()
     };
     if !cli.quiet {
-        eprintln!("nape-clean: wrote {count} surfaces and report.json to {}", cli.out.display());
+        eprintln!(
+            "nape-clean: wrote {count} surfaces and report.json to {}",
+            cli.out.display()
+        );
     }
     Ok(())
 }
@@ -249,7 +260,10 @@ fn apply_flags(cli: &Cli, profile: &mut ProfileFile) -> Result<()> {
             Some(e) => Some(parse_length(e).context("--decimate-error")?),
             None => None,
         };
-        p.decimate = Some(DecimateTarget { max_faces: cli.decimate_faces, max_error_m });
+        p.decimate = Some(DecimateTarget {
+            max_faces: cli.decimate_faces,
+            max_error_m,
+        });
     }
     p.validate().context("the cleaning settings")?;
     Ok(())
@@ -258,7 +272,11 @@ fn apply_flags(cli: &Cli, profile: &mut ProfileFile) -> Result<()> {
 fn numbers(s: &str, n: usize) -> Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|t| t.trim().parse::<f64>().with_context(|| format!("{t:?} is not a number")))
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .with_context(|| format!("{t:?} is not a number"))
+        })
         .collect::<Result<_>>()?;
     if v.len() != n || v.iter().any(|x| !x.is_finite()) {
         bail!("{s:?}: expected {n} finite comma-separated numbers");

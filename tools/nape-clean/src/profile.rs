@@ -53,8 +53,10 @@ pub enum ProfileError {
 impl ProfileFile {
     /// Reads and validates a profile file.
     pub fn load(path: &Path) -> Result<ProfileFile, ProfileError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ProfileError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ProfileError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse(&text, path)
     }
 
@@ -68,7 +70,11 @@ impl ProfileFile {
         let role_tables = match table.remove("role") {
             None => toml::Table::new(),
             Some(toml::Value::Table(t)) => t,
-            Some(_) => return Err(invalid("`role` must be a table of [role.<name>] tables".into())),
+            Some(_) => {
+                return Err(invalid(
+                    "`role` must be a table of [role.<name>] tables".into(),
+                ));
+            }
         };
         let base: CleanProfile = toml::Value::Table(table.clone())
             .try_into()
@@ -77,7 +83,9 @@ impl ProfileFile {
         let mut roles = BTreeMap::new();
         for (name, value) in role_tables {
             let role: Role = toml::Value::String(name.clone()).try_into().map_err(|_| {
-                invalid(format!("[role.{name}]: unknown role (see the manifest roles)"))
+                invalid(format!(
+                    "[role.{name}]: unknown role (see the manifest roles)"
+                ))
             })?;
             let toml::Value::Table(over) = value else {
                 return Err(invalid(format!("[role.{name}] must be a table")));
@@ -87,7 +95,8 @@ impl ProfileFile {
             let p: CleanProfile = toml::Value::Table(merged)
                 .try_into()
                 .map_err(|e: toml::de::Error| invalid(format!("[role.{name}]: {e}")))?;
-            p.validate().map_err(|e| invalid(format!("[role.{name}]: {e}")))?;
+            p.validate()
+                .map_err(|e| invalid(format!("[role.{name}]: {e}")))?;
             roles.insert(role, p);
         }
         Ok(ProfileFile { base, roles })
@@ -112,14 +121,24 @@ pub fn parse_length(text: &str) -> Result<f64, LengthError> {
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
         .unwrap_or(t.len());
     let (num, unit) = t.split_at(split);
-    let value: f64 = num.trim().parse().map_err(|_| LengthError(text.to_string()))?;
+    let value: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| LengthError(text.to_string()))?;
     if !value.is_finite() || value < 0.0 {
         return Err(LengthError(text.to_string()));
     }
     if unit.trim().is_empty() {
-        return if value == 0.0 { Ok(0.0) } else { Err(LengthError(text.to_string())) };
+        return if value == 0.0 {
+            Ok(0.0)
+        } else {
+            Err(LengthError(text.to_string()))
+        };
     }
-    let unit: LengthUnit = unit.trim().parse().map_err(|_| LengthError(text.to_string()))?;
+    let unit: LengthUnit = unit
+        .trim()
+        .parse()
+        .map_err(|_| LengthError(text.to_string()))?;
     Ok(value * unit.metres())
 }
 
@@ -150,13 +169,21 @@ mod tests {
         assert_eq!(p.base.keep_components, KeepComponents::All);
         let skull = p.for_role(Role::Skull);
         assert_eq!(skull.keep_components, KeepComponents::All);
-        assert_eq!(skull.decimate, Some(DecimateTarget { max_faces: Some(2000), max_error_m: None }));
+        assert_eq!(
+            skull.decimate,
+            Some(DecimateTarget {
+                max_faces: Some(2000),
+                max_error_m: None
+            })
+        );
         assert_eq!(p.for_role(Role::C3).decimate, None);
     }
 
     #[test]
     fn unknown_fields_and_roles_are_errors_naming_the_file() {
-        let e = ProfileFile::parse("weld = 3", Path::new("prof.toml")).unwrap_err().to_string();
+        let e = ProfileFile::parse("weld = 3", Path::new("prof.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("prof.toml:") && e.contains("weld"), "{e}");
         let e = ProfileFile::parse("[role.elbow]\norient = false", Path::new("prof.toml"))
             .unwrap_err()

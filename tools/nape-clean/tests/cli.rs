@@ -1,6 +1,8 @@
 //! The `nape-clean` command line: exit codes, error messages, atomic outputs, and the
 //! must-reach checks on the real anatomy.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -8,7 +10,10 @@ use nape_fixtures::{require_anatomy, workspace_root};
 use serde_json::Value;
 
 fn nape_clean(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nape-clean")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_nape-clean"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn stderr(o: &Output) -> String {
@@ -17,7 +22,11 @@ fn stderr(o: &Output) -> String {
 
 fn report(out: &Path) -> Vec<Value> {
     let text = std::fs::read_to_string(out.join("report.json")).unwrap();
-    serde_json::from_str::<Value>(&text).unwrap().as_array().unwrap().clone()
+    serde_json::from_str::<Value>(&text)
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone()
 }
 
 /// An icosphere-like closed mesh (octahedron subdivided) of the given radius, as OBJ text.
@@ -72,12 +81,22 @@ fn every_bad_input_fails_with_exit_1_naming_the_file_and_writes_nothing() {
         ]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{name}: {err}");
-        assert!(err.contains(&name), "{name}: message does not name the file: {err}");
+        assert!(
+            err.contains(&name),
+            "{name}: message does not name the file: {err}"
+        );
         assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(files_in(out.path()).is_empty(), "{name}: outputs were written");
+        assert!(
+            files_in(out.path()).is_empty(),
+            "{name}: outputs were written"
+        );
         checked += 1;
     }
-    assert!(checked >= 40, "only {checked} bad inputs found in {}", corpus.display());
+    assert!(
+        checked >= 40,
+        "only {checked} bad inputs found in {}",
+        corpus.display()
+    );
 }
 
 #[test]
@@ -86,19 +105,37 @@ fn wrong_units_are_caught_with_a_suggestion() {
     let input = dir.path().join("ball.obj");
     std::fs::write(&input, sphere_obj(60.0)).unwrap(); // a 120 mm ball
     let out = dir.path().join("out");
-    let o = nape_clean(&[input.to_str().unwrap(), "--units", "m", "--out", out.to_str().unwrap()]);
+    let o = nape_clean(&[
+        input.to_str().unwrap(),
+        "--units",
+        "m",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("ball.obj") && err.contains("check --units"), "{err}");
+    assert!(
+        err.contains("ball.obj") && err.contains("check --units"),
+        "{err}"
+    );
     assert!(err.contains("mm"), "no unit suggested: {err}");
     assert!(!out.exists() || files_in(&out).is_empty());
 
-    let o = nape_clean(&[input.to_str().unwrap(), "--units", "mm", "--out", out.to_str().unwrap()]);
+    let o = nape_clean(&[
+        input.to_str().unwrap(),
+        "--units",
+        "mm",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let r = report(&out);
     let volume = r[0]["volume_m3"].as_f64().unwrap();
     let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.06f64.powi(3);
-    assert!((volume - exact).abs() / exact < 0.05, "volume {volume} vs {exact}");
+    assert!(
+        (volume - exact).abs() / exact < 0.05,
+        "volume {volume} vs {exact}"
+    );
 }
 
 #[test]
@@ -109,10 +146,10 @@ fn usage_errors_exit_with_2() {
     let out = dir.path().join("out");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
     for args in [
-        vec![i, "--out", o],                                   // no --units
-        vec![i, "--units", "furlong", "--out", o],             // unknown unit
+        vec![i, "--out", o],                                    // no --units
+        vec![i, "--units", "furlong", "--out", o],              // unknown unit
         vec![i, "--units", "mm", "--out", o, "--keep", "most"], // bad --keep
-        vec![i, "--units", "mm", "--out", o, "--weld", "3"],   // length without units
+        vec![i, "--units", "mm", "--out", o, "--weld", "3"],    // length without units
         vec![i, "--units", "mm", "--out", o, "--clip-box", "1,2,3"],
     ] {
         let res = nape_clean(&args);
@@ -138,7 +175,11 @@ fn one_bad_input_among_good_ones_writes_nothing() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("nan-coordinate.obj"));
-    assert!(files_in(&out).is_empty(), "partial outputs: {:?}", files_in(&out));
+    assert!(
+        files_in(&out).is_empty(),
+        "partial outputs: {:?}",
+        files_in(&out)
+    );
 }
 
 #[test]
@@ -168,7 +209,13 @@ fn clipping_a_ball_in_half_keeps_it_closed_with_half_the_volume() {
 
 fn report_volume_of_sphere(input: &Path, dir: &Path) -> f64 {
     let out = dir.join("full");
-    let o = nape_clean(&[input.to_str().unwrap(), "--units", "mm", "--out", out.to_str().unwrap()]);
+    let o = nape_clean(&[
+        input.to_str().unwrap(),
+        "--units",
+        "mm",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0));
     report(&out)[0]["volume_m3"].as_f64().unwrap()
 }
@@ -177,7 +224,11 @@ fn assert_clean(entry: &Value, what: &str) {
     for key in ["closed", "manifold", "oriented_outward"] {
         assert_eq!(entry[key], true, "{what}: {key} is {}", entry[key]);
     }
-    assert!(entry["volume_m3"].as_f64().unwrap() > 0.0, "{what}: volume {}", entry["volume_m3"]);
+    assert!(
+        entry["volume_m3"].as_f64().unwrap() > 0.0,
+        "{what}: volume {}",
+        entry["volume_m3"]
+    );
 }
 
 #[test]
@@ -209,7 +260,10 @@ fn all_75_bodyparts3d_files_come_out_closed_manifold_outward_one_component() {
     }
     // The outputs carry BodyParts3D's licence statement.
     let cleaned = std::fs::read_to_string(out.path().join("FJ1595.obj")).unwrap();
-    assert!(cleaned.lines().take(10).any(|l| l.contains("BodyParts3D")), "no attribution");
+    assert!(
+        cleaned.lines().take(10).any(|l| l.contains("BodyParts3D")),
+        "no attribution"
+    );
 }
 
 #[test]
@@ -247,5 +301,10 @@ fn skull_and_base_merge_into_one_body_each_and_the_skin_comes_out_closed() {
     let manifest =
         nape_manifest::Manifest::load(&out.path().join("manifest.toml")).expect("manifest");
     assert_eq!(manifest.mesh.len(), r.len());
-    assert!(manifest.mesh.iter().all(|m| m.units == nape_mesh::LengthUnit::Metre));
+    assert!(
+        manifest
+            .mesh
+            .iter()
+            .all(|m| m.units == nape_mesh::LengthUnit::Metre)
+    );
 }

@@ -28,11 +28,9 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use nape_mesh::LengthUnit;
 use nape_volume::quality::QualitySummary;
-use nape_volume::tetgen_sys::isolate::{self, Worker};
-use nape_volume::{
-    ExtrudeOptions, ExtrudeStats, QuadStrategy, TetOptions, TetRunner, VolumeMesh, VtuData,
-    VtuEncoding,
-};
+use nape_volume::{ExtrudeOptions, ExtrudeStats, QuadStrategy, VolumeMesh, VtuData, VtuEncoding};
+use nape_volume_tool::{TetOptions, TetRunner, tetrahedralize};
+use tetgen_sys::isolate::{self, Worker};
 use serde::Serialize;
 
 /// The hidden subcommand the tool re-executes itself with to run TetGen in a child.
@@ -313,7 +311,7 @@ fn run(cli: &Cli) -> Result<String> {
                 body: common.body_id,
                 runner: TetRunner::Isolated(worker),
             };
-            let out = nape_volume::tetrahedralize(&surface, &opts)
+            let out = tetrahedralize(&surface, &opts)
                 .map_err(|e| anyhow::anyhow!(surface_name(&e)))?;
             let params = serde_json::json!({
                 "max_volume_m3": a.max_volume,

@@ -45,8 +45,19 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { pipeline, out, anatomy, dry_run, from, quiet } => {
-            let opts = runner::RunOptions { dry_run, from, quiet };
+        Command::Run {
+            pipeline,
+            out,
+            anatomy,
+            dry_run,
+            from,
+            quiet,
+        } => {
+            let opts = runner::RunOptions {
+                dry_run,
+                from,
+                quiet,
+            };
             match runner::run(&pipeline, anatomy.as_deref(), &out, &opts) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {

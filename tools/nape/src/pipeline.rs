@@ -87,12 +87,14 @@ pub const STAGES: [&str; 2] = ["anatomy", "clean"];
 impl Pipeline {
     /// Reads a pipeline file.
     pub fn load(path: &Path) -> Result<Pipeline> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
         let p: Pipeline =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         if p.anatomy.phantom.is_some() == p.anatomy.dir.is_some() {
-            bail!("{}: [anatomy] needs exactly one of `phantom` or `dir`", path.display());
+            bail!(
+                "{}: [anatomy] needs exactly one of `phantom` or `dir`",
+                path.display()
+            );
         }
         Ok(p)
     }
@@ -134,15 +136,25 @@ impl Pipeline {
             (None, None, None) => bail!("{}: no anatomy source", pipeline_path.display()),
         };
         let clean_dir = out.join("clean");
-        let mut args =
-            vec!["--anatomy".into(), path_arg(&anatomy_dir), "--out".into(), path_arg(&clean_dir)];
+        let mut args = vec![
+            "--anatomy".into(),
+            path_arg(&anatomy_dir),
+            "--out".into(),
+            path_arg(&clean_dir),
+        ];
         let mut inputs = vec![anatomy_dir.clone()];
         if let Some(profile) = &self.clean.profile {
             let profile = base.join(profile);
             args.extend(["--profile".into(), path_arg(&profile)]);
             inputs.push(profile);
         }
-        stages.push(Stage { name: "clean", tool: "nape-clean", args, inputs, out_dir: clean_dir });
+        stages.push(Stage {
+            name: "clean",
+            tool: "nape-clean",
+            args,
+            inputs,
+            out_dir: clean_dir,
+        });
         Ok(stages)
     }
 }

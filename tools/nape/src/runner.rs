@@ -54,7 +54,10 @@ pub fn run(
     let total = stages.len();
     let started = Instant::now();
     if !opts.quiet {
-        println!("pipeline {}: {}", pipeline.pipeline.name, pipeline.pipeline.description);
+        println!(
+            "pipeline {}: {}",
+            pipeline.pipeline.name, pipeline.pipeline.description
+        );
     }
     for (i, stage) in stages.iter().enumerate() {
         forced |= opts.from.as_deref() == Some(stage.name);
@@ -68,7 +71,11 @@ pub fn run(
             );
         }
         // Inputs produced by an upstream stage that will rerun cannot be hashed yet.
-        let key = if upstream_ran && opts.dry_run { None } else { Some(stage_key(stage, &tool)?) };
+        let key = if upstream_ran && opts.dry_run {
+            None
+        } else {
+            Some(stage_key(stage, &tool)?)
+        };
         let previous = read_marker(&stage.out_dir);
         let reason = match (&key, &previous) {
             _ if forced => Some("forced by --from".to_string()),
@@ -84,7 +91,11 @@ pub fn run(
             continue;
         };
         if opts.dry_run {
-            println!("{label}: would run ({reason}): {} {}", stage.tool, stage.args.join(" "));
+            println!(
+                "{label}: would run ({reason}): {} {}",
+                stage.tool,
+                stage.args.join(" ")
+            );
             upstream_ran = true;
             continue;
         }
@@ -104,8 +115,12 @@ pub fn run(
         }
     }
     if !opts.quiet && !opts.dry_run {
-        println!("pipeline {} finished in {:.2} s: {}", pipeline.pipeline.name,
-            started.elapsed().as_secs_f64(), out.display());
+        println!(
+            "pipeline {} finished in {:.2} s: {}",
+            pipeline.pipeline.name,
+            started.elapsed().as_secs_f64(),
+            out.display()
+        );
     }
     Ok(())
 }
@@ -163,7 +178,11 @@ fn stage_key(stage: &Stage, tool: &Path) -> Result<StageKey> {
     for input in &stage.inputs {
         h.update(hash_path(input)?.as_bytes());
     }
-    Ok(StageKey { tool: tool_hash, args: args_hash, inputs: hex(&h.finalize()) })
+    Ok(StageKey {
+        tool: tool_hash,
+        args: args_hash,
+        inputs: hex(&h.finalize()),
+    })
 }
 
 /// SHA-256 of a file, or of a directory's files (names and contents, sorted, recursively).
@@ -209,9 +228,10 @@ fn read_marker(dir: &Path) -> Option<StageKey> {
 
 fn write_marker(dir: &Path, key: &StageKey) -> Result<()> {
     let path = dir.join(MARKER);
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("{}", dir.display()))?;
+    let mut tmp =
+        tempfile::NamedTempFile::new_in(dir).with_context(|| format!("{}", dir.display()))?;
     tmp.write_all(serde_json::to_string_pretty(key)?.as_bytes())?;
-    tmp.persist(&path).with_context(|| format!("{}", path.display()))?;
+    tmp.persist(&path)
+        .with_context(|| format!("{}", path.display()))?;
     Ok(())
 }

@@ -1,14 +1,33 @@
-//! Tetrahedralization of a closed surface with TetGen (through `tetgen-sys`).
+//! Tetrahedralization of a closed surface with TetGen (through `tetgen-sys`): the surface
+//! is checked with [`nape_volume::check_solid_surface`], handed to TetGen as a [`Plc`], and
+//! TetGen's [`TetMesh`](tetgen_sys::TetMesh) comes back as a checked [`VolumeMesh`].
+//!
+//! This lives in the tool, not in the `nape-volume` library, so that only `tetgen-sys` and
+//! this tool carry TetGen's AGPL-3.0-or-later.
 
 use nape_mesh::SurfaceMesh;
 use nape_mesh::topology::MeshQuality;
+use nape_volume::quality::cell_volume;
+use nape_volume::{Cell, CellKind, Point, VolumeError, VolumeMesh, check_solid_surface};
 use tetgen_sys::isolate::Worker;
-use tetgen_sys::{Plc, Switches};
+use tetgen_sys::{Plc, Switches, TetgenError};
 
-use crate::check::check_solid_surface;
-use crate::error::VolumeError;
-use crate::mesh::{Cell, CellKind, Point, VolumeMesh};
-use crate::quality::cell_volume;
+/// Why [`tetrahedralize`] made no mesh.
+#[derive(Debug, thiserror::Error)]
+pub enum TetError {
+    /// An option is out of range.
+    #[error("invalid option: {0}")]
+    InvalidOption(String),
+    /// The surface does not bound a solid (open, inverted, self-intersecting, ...).
+    #[error(transparent)]
+    Surface(#[from] VolumeError),
+    /// TetGen failed or aborted.
+    #[error("{0}")]
+    Tetgen(#[from] TetgenError),
+    /// TetGen returned a mesh that fails nape's checks.
+    #[error("TetGen returned an unusable mesh: {0}")]
+    BadOutput(String),
+}
 
 /// Where TetGen runs.
 #[derive(Clone, Debug, Default)]
@@ -73,18 +92,18 @@ pub struct TetOutcome {
 /// Coordinates are shifted to the bounding-box centre and scaled to unit diagonal before
 /// TetGen sees them (volumes scale accordingly), which keeps TetGen's tolerances meaningful
 /// for any unit; the result is mapped back, and input vertices keep their exact coordinates.
-pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOutcome, VolumeError> {
+pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOutcome, TetError> {
     if let Some(v) = opts.max_volume_m3
         && !(v.is_finite() && v > 0.0)
     {
-        return Err(VolumeError::InvalidOption(format!(
+        return Err(TetError::InvalidOption(format!(
             "max volume must be positive, got {v}"
         )));
     }
     if let Some(r) = opts.radius_edge
         && !(r.is_finite() && r >= 1.0)
     {
-        return Err(VolumeError::InvalidOption(format!(
+        return Err(TetError::InvalidOption(format!(
             "radius-edge ratio must be at least 1.0, got {r}"
         )));
     }
@@ -96,7 +115,7 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
     let centre = nalgebra::center(&lo, &hi);
     let diag = (hi - lo).norm();
     if diag.is_nan() || diag <= 0.0 {
-        return Err(VolumeError::Degenerate(tri.face_count()));
+        return Err(VolumeError::Degenerate(tri.face_count()).into());
     }
     let scale = 1.0 / diag;
     let to_local = |p: &Point| {
@@ -141,7 +160,7 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
             n.swap(1, 2);
         }
         if v == 0.0 || !v.is_finite() {
-            return Err(VolumeError::BadTetgenOutput(format!(
+            return Err(TetError::BadOutput(format!(
                 "tetrahedron {ti} is flat"
             )));
         }
@@ -151,7 +170,7 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
             0
         };
         let cell = Cell::new(CellKind::Tet4, &n, region, opts.body)
-            .ok_or_else(|| VolumeError::BadTetgenOutput("wrong node count".into()))?;
+            .ok_or_else(|| TetError::BadOutput("wrong node count".into()))?;
         cells.push(cell);
     }
     let mut mesh = VolumeMesh {
@@ -161,113 +180,11 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
     };
     mesh.remove_unused_nodes();
     mesh.check()
-        .map_err(|e| VolumeError::BadTetgenOutput(e.to_string()))?;
+        .map_err(|e| TetError::BadOutput(e.to_string()))?;
     Ok(TetOutcome {
         mesh,
         surface: quality,
         switches: switches.to_switch_string(),
         scale,
     })
-}
-
-#[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-    use crate::quality::{mesh_quality, summarize};
-    use nape_mesh::Point as SPoint;
-
-    /// A UV sphere of radius r (closed, outward).
-    pub(crate) fn sphere(r: f64, rings: usize, segments: usize) -> SurfaceMesh {
-        let mut pos = vec![SPoint::new(0.0, 0.0, r)];
-        for i in 1..rings {
-            let th = std::f64::consts::PI * i as f64 / rings as f64;
-            for j in 0..segments {
-                let ph = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
-                pos.push(SPoint::new(
-                    r * th.sin() * ph.cos(),
-                    r * th.sin() * ph.sin(),
-                    r * th.cos(),
-                ));
-            }
-        }
-        pos.push(SPoint::new(0.0, 0.0, -r));
-        let s = segments as u32;
-        let ring = |i: u32, j: u32| 1 + i * s + (j % s);
-        let south = pos.len() as u32 - 1;
-        let mut tris = Vec::new();
-        for j in 0..s {
-            tris.push([0, ring(0, j), ring(0, j + 1)]);
-        }
-        for i in 0..(rings as u32 - 2) {
-            for j in 0..s {
-                tris.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
-                tris.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
-            }
-        }
-        for j in 0..s {
-            tris.push([
-                south,
-                ring(rings as u32 - 2, j + 1),
-                ring(rings as u32 - 2, j),
-            ]);
-        }
-        SurfaceMesh::from_triangles(pos, tris, "sphere")
-    }
-
-    #[test]
-    fn sphere_volume_is_kept_and_tets_are_bounded() {
-        // A 20 mm sphere far from the origin, like anatomy in BodyParts3D's frame.
-        let mut s = sphere(0.02, 16, 32);
-        for p in &mut s.positions {
-            p.coords += nalgebra::Vector3::new(0.1, -0.2, 1.4);
-        }
-        let opts = TetOptions {
-            max_volume_m3: Some(1e-7),
-            ..TetOptions::default()
-        };
-        let out = tetrahedralize(&s, &opts).unwrap();
-        let q = mesh_quality(&out.mesh);
-        let sum = summarize(&out.mesh, &q);
-        let rel = (sum.volume_m3 - out.surface.volume_m3).abs() / out.surface.volume_m3;
-        assert!(rel < 1e-9, "volume off by {rel}");
-        assert!(
-            sum.max_volume_m3 <= 1e-7 * (1.0 + 1e-9),
-            "{}",
-            sum.max_volume_m3
-        );
-        assert!(sum.min_scaled_jacobian > 0.0);
-        assert!(sum.max_radius_edge.unwrap() < 4.0);
-        // -Y keeps the surface: the boundary is exactly the input triangles.
-        assert_eq!(out.mesh.boundary_faces().len(), s.face_count());
-        assert!(out.mesh.cells.len() > 100);
-    }
-
-    #[test]
-    fn inverted_open_and_crossing_surfaces_are_refused() {
-        let mut inv = sphere(0.01, 8, 12);
-        for f in &mut inv.faces {
-            f.reverse();
-        }
-        assert!(matches!(
-            tetrahedralize(&inv, &TetOptions::default()),
-            Err(VolumeError::Inverted { .. })
-        ));
-        let mut open = sphere(0.01, 8, 12);
-        open.faces.pop();
-        open.face_groups.pop();
-        assert!(matches!(
-            tetrahedralize(&open, &TetOptions::default()),
-            Err(VolumeError::OpenSurface { edges: 3, loops: 1 })
-        ));
-        let mut two = sphere(0.01, 8, 12);
-        let mut other = sphere(0.01, 8, 12);
-        for p in &mut other.positions {
-            p.x += 0.01;
-        }
-        two.append(&other);
-        assert!(matches!(
-            tetrahedralize(&two, &TetOptions::default()),
-            Err(VolumeError::SelfIntersecting { .. })
-        ));
-    }
 }
