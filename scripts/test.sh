@@ -5,9 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 
+# The end-to-end tests (tests/) run the built tools.
+cargo build --release --bins
 cargo test --workspace --release
 
 if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
-  cargo build --release --bins
   NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
 fi
