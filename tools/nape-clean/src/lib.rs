@@ -7,7 +7,7 @@ pub mod profile;
 use std::path::{Path, PathBuf};
 
 use nape_manifest::{Anatomy, Manifest, ManifestError, MeshEntry, RoleKind};
-use nape_mesh::clean::{CleanProfile, OperationReport, clean};
+use nape_mesh::clean::{CleanError, CleanProfile, OperationReport, clean};
 use nape_mesh::topology::{MeshQuality, assess};
 use nape_mesh::{LengthUnit, SurfaceMesh};
 use nape_meshio::{MeshError, ReadOptions, read_mesh};
@@ -120,6 +120,10 @@ pub struct MergeReport {
     pub operation: &'static str,
     /// How many inputs were merged.
     pub inputs_merged: usize,
+    /// Inputs left out because the clip region does not overlap them (a body's part that
+    /// lies wholly outside the region, e.g. the ascending trapezius below the neck).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub inputs_clipped_away: Vec<PathBuf>,
     /// Faces in the merged body.
     pub faces: usize,
 }
@@ -228,11 +232,18 @@ fn clean_one(
         }
     }
     let (faces_in, vertices_in) = (mesh.face_count(), mesh.vertex_count());
-    let (cleaned, ops) = clean(&mesh, &req.profile).map_err(|e| CleanToolError::Clean {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    Ok((cleaned, faces_in, vertices_in, ops))
+    match clean(&mesh, &req.profile) {
+        Ok((cleaned, ops)) => Ok((cleaned, faces_in, vertices_in, ops)),
+        // In a merge, a part wholly outside the clip region is left out of the body (the
+        // merge reports it); the body fails only if every part is.
+        Err(CleanError::NothingLeft {
+            operation: "clip", ..
+        }) if req.merge.is_some() => Ok((SurfaceMesh::new(), faces_in, vertices_in, Vec::new())),
+        Err(e) => Err(CleanToolError::Clean {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }),
+    }
 }
 
 /// The output path for an input: `<out>/<stem>.obj`.
@@ -278,9 +289,14 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
             let mut body = SurfaceMesh::new();
             let mut changes = Vec::new();
             let (mut faces_in, mut vertices_in) = (0, 0);
+            let mut clipped_away = Vec::new();
             for (path, (mesh, f, v, ops)) in req.inputs.iter().zip(&cleaned) {
                 faces_in += f;
                 vertices_in += v;
+                if mesh.faces.is_empty() {
+                    clipped_away.push(path.clone());
+                    continue;
+                }
                 let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
                 let mut part = mesh.clone();
                 if let Some(stem) = stem {
@@ -293,11 +309,22 @@ pub fn prepare(req: &Request, progress: &(dyn Fn() + Sync)) -> Result<Outcome, C
                     report: ChangeReport::Clean(op.clone()),
                 }));
             }
+            if body.faces.is_empty() {
+                return Err(CleanToolError::Clean {
+                    path: req.inputs.first().cloned().unwrap_or_default(),
+                    message: format!(
+                        "no faces are left after `clip` in any of the {} inputs of `{name}`: \
+                         the clip region does not overlap the body",
+                        req.inputs.len()
+                    ),
+                });
+            }
             changes.push(Change {
                 input: None,
                 report: ChangeReport::Merge(MergeReport {
                     operation: "merge",
-                    inputs_merged: req.inputs.len(),
+                    inputs_merged: req.inputs.len() - clipped_away.len(),
+                    inputs_clipped_away: clipped_away,
                     faces: body.face_count(),
                 }),
             });

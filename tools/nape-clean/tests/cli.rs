@@ -207,6 +207,63 @@ fn clipping_a_ball_in_half_keeps_it_closed_with_half_the_volume() {
     assert!((half / full - 0.5).abs() < 1e-6, "half {half} of {full}");
 }
 
+#[test]
+fn a_merged_part_outside_the_clip_region_is_left_out_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let low = dir.path().join("low.obj");
+    let high = dir.path().join("high.obj");
+    std::fs::write(&low, sphere_obj(50.0)).unwrap();
+    // The same ball 200 mm higher: wholly outside the kept side `z <= 100 mm`.
+    let lifted: String = sphere_obj(50.0)
+        .lines()
+        .map(|l| match l.strip_prefix("v ") {
+            Some(rest) => {
+                let v: Vec<f64> = rest.split(' ').map(|x| x.parse().unwrap()).collect();
+                format!("v {} {} {}\n", v[0], v[1], v[2] + 200.0)
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::write(&high, lifted).unwrap();
+    let out = dir.path().join("out");
+    let run = |plane: &str, out: &Path| {
+        nape_clean(&[
+            low.to_str().unwrap(),
+            high.to_str().unwrap(),
+            "--units",
+            "mm",
+            "--merge",
+            "body",
+            "--clip-plane",
+            plane,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = run("0,0,100,0,0,1", &out);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r = &report(&out)[0];
+    assert_clean(r, "merged body");
+    assert_eq!(r["components"], 1);
+    let merge = r["changes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["operation"] == "merge")
+        .unwrap();
+    assert_eq!(merge["inputs_merged"], 1);
+    let away = merge["inputs_clipped_away"].as_array().unwrap();
+    assert_eq!(away.len(), 1);
+    assert!(away[0].as_str().unwrap().ends_with("high.obj"));
+
+    // When the region misses every part, the body is an error and nothing is written.
+    let none = dir.path().join("none");
+    let o = run("0,0,-1000,0,0,1", &none);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("clip"), "{}", stderr(&o));
+    assert!(files_in(&none).is_empty());
+}
+
 fn report_volume_of_sphere(input: &Path, dir: &Path) -> f64 {
     let out = dir.join("full");
     let o = nape_clean(&[

@@ -319,18 +319,23 @@ fn repair_pass(
             OperationReport::RepairNonManifold(repair_non_manifold(m)),
         );
     }
-    if profile.fill_holes.max_edges > 0 {
-        push_if_changed(
-            ops,
-            OperationReport::FillHoles(fill_holes(m, &profile.fill_holes)),
-        );
-    }
     if profile.orient {
         push_if_changed(ops, OperationReport::Orient(orient_faces(m)));
     }
+    // Components go before holes: a repair can split a fin off into a fragment of its own,
+    // and the hole it leaves only shows once that fragment is gone.
     push_if_changed(
         ops,
         OperationReport::KeepComponents(keep_components(m, profile.keep_components)),
     );
-    non_empty(m, "keep_components", "")
+    non_empty(m, "keep_components", "")?;
+    if profile.fill_holes.max_edges > 0 {
+        let r = fill_holes(m, &profile.fill_holes);
+        let filled = r.holes_filled > 0;
+        push_if_changed(ops, OperationReport::FillHoles(r));
+        if filled && profile.orient {
+            push_if_changed(ops, OperationReport::Orient(orient_faces(m)));
+        }
+    }
+    Ok(())
 }
