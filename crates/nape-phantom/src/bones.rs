@@ -15,15 +15,6 @@ use crate::sdf::{P3, Sdf, V3};
 /// Joint gap between neighbouring bones, in millimetres.
 const GAP: f64 = 1.5;
 
-/// Lattice size class of a bone.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Detail {
-    /// Small, thin features (vertebrae, larynx): fine lattice.
-    Fine,
-    /// Large smooth bones (skull, sternum, clavicles, scapulae).
-    Coarse,
-}
-
 /// One bone or cartilage file.
 pub(crate) struct Bone {
     pub stem: &'static str,
@@ -33,7 +24,6 @@ pub(crate) struct Bone {
     pub mirror_of: Option<&'static str>,
     pub raw: Sdf,
     pub sdf: Sdf,
-    pub detail: Detail,
 }
 
 impl Bone {
@@ -182,7 +172,10 @@ fn cranium_raw(f: &Frame) -> Sdf {
 }
 
 fn face_raw(f: &Frame) -> Sdf {
-    let mut items = vec![ell(f, (0.0, -85.0, 12.0), (34.0, 34.0, 24.0))];
+    // The body of the maxillae ends in a back wall (the maxillary tuberosities): without it
+    // the braincase floor and the bottom of the ellipsoid would meet in a thin knife edge.
+    let back = Sdf::HalfSpace { n: f.ey, d: f.ey.dot(&f.p(0.0, -70.0, 0.0).coords) };
+    let mut items = vec![ell(f, (0.0, -85.0, 12.0), (34.0, 34.0, 24.0)).intersect(back, f.l(3.0))];
     items.push(chain(
         f,
         &[
@@ -344,14 +337,13 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
     let clav_r = mirror(&clavicle);
 
     let mut out = Vec::new();
-    let mut push = |stem, name, role, detail, raw: Sdf, sdf: Sdf, mirror_of| {
-        out.push(Bone { stem, name, role, mirror_of, raw, sdf, detail });
+    let mut push = |stem, name, role, raw: Sdf, sdf: Sdf, mirror_of| {
+        out.push(Bone { stem, name, role, mirror_of, raw, sdf });
     };
     push(
         "cranium",
         "Cranium (neurocranium, with the occipital condyles and mastoid processes)",
         Role::Skull,
-        Detail::Coarse,
         cranium.clone(),
         cranium.clone().minus(gap(&mandible), k).minus(gap(&vraw[0]), k),
         None,
@@ -360,12 +352,11 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
         "face",
         "Facial skeleton (maxillae, zygomatic and nasal bones)",
         Role::Skull,
-        Detail::Coarse,
         face.clone(),
         face.clone().minus(gap(&cranium), k).minus(gap(&mandible), k),
         None,
     );
-    push("mandible", "Mandible", Role::Mandible, Detail::Coarse, mandible.clone(), mandible.clone(), None);
+    push("mandible", "Mandible", Role::Mandible, mandible.clone(), mandible.clone(), None);
     let names = [
         ("c1", "Atlas (C1)", Role::C1),
         ("c2", "Axis (C2)", Role::C2),
@@ -384,14 +375,13 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
             Some(below) => vraw[i].clone().minus(gap(below), k),
             None => vraw[i].clone(),
         };
-        push(stem, name, role, Detail::Fine, vraw[i].clone(), sdf, None);
+        push(stem, name, role, vraw[i].clone(), sdf, None);
     }
-    push("hyoid", "Hyoid bone", Role::Hyoid, Detail::Fine, hyoid.clone(), hyoid.clone(), None);
+    push("hyoid", "Hyoid bone", Role::Hyoid, hyoid.clone(), hyoid.clone(), None);
     push(
         "thyroid",
         "Thyroid cartilage",
         Role::Thyroid,
-        Detail::Fine,
         thyroid.clone(),
         thyroid.clone().minus(gap(&hyoid), k),
         None,
@@ -400,7 +390,6 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
         "cricoid",
         "Cricoid cartilage",
         Role::Cricoid,
-        Detail::Fine,
         cricoid.clone(),
         cricoid.clone().minus(gap(&thyroid), k),
         None,
@@ -409,16 +398,15 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
         "sternum",
         "Sternum (manubrium and body)",
         Role::Base,
-        Detail::Coarse,
         sternum.clone(),
         sternum.clone().minus(gap(&clavicle), k).minus(gap(&clav_r), k),
         None,
     );
-    push("clavicle-left", "Left clavicle", Role::Base, Detail::Coarse, clavicle.clone(), clavicle.clone(), None);
-    push("clavicle-right", "Right clavicle", Role::Base, Detail::Coarse, clav_r.clone(), clav_r, Some("clavicle-left"));
+    push("clavicle-left", "Left clavicle", Role::Base, clavicle.clone(), clavicle.clone(), None);
+    push("clavicle-right", "Right clavicle", Role::Base, clav_r.clone(), clav_r, Some("clavicle-left"));
     let scap = scapula.clone().minus(gap(&clavicle), k);
-    push("scapula-left", "Left scapula", Role::Base, Detail::Coarse, scapula.clone(), scap.clone(), None);
-    push("scapula-right", "Right scapula", Role::Base, Detail::Coarse, mirror(&scapula), mirror(&scap), Some("scapula-left"));
+    push("scapula-left", "Left scapula", Role::Base, scapula.clone(), scap.clone(), None);
+    push("scapula-right", "Right scapula", Role::Base, mirror(&scapula), mirror(&scap), Some("scapula-left"));
     out
 }
 

@@ -168,7 +168,6 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         return Err(PhantomError::Resolution { resolution: options.resolution });
     }
     let density = (f64::from(options.resolution) / 2.0).sqrt();
-    let t0 = std::time::Instant::now();
     let var = Variation::from_seed(options.seed);
     let lay = layout::Layout::new(var);
     let bone_defs = bones::bones(&lay);
@@ -200,7 +199,6 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         bone_meshes.push(m);
     }
 
-    eprintln!("TIMING bones {:.3}", t0.elapsed().as_secs_f64());
     // Muscles (left side built, right side mirrored).
     let find = |stem: &str| bone_defs.iter().find(|b| b.stem == stem).map(|b| b.raw.clone());
     let (Some(face), Some(jaw)) = (find("face"), find("mandible")) else {
@@ -219,7 +217,6 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         set: std::sync::Arc::new(sweep::SphereSet::new(spheres, 12.0 * MM)),
     }];
 
-    eprintln!("TIMING muscles {:.3}", t0.elapsed().as_secs_f64());
     // Skin.
     let raw: Vec<sdf::Sdf> = bone_defs.iter().map(|b| b.raw.clone()).collect();
     let skin_sdf = skin::skin(&lay, &env, &raw, &muscle_sdfs);
@@ -229,7 +226,6 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
         &PolygonizeOptions { h: H_SKIN / density, edge: EDGE_SKIN / density },
     );
 
-    eprintln!("TIMING skin {:.3}", t0.elapsed().as_secs_f64());
     // Assemble in manifest order.
     let s = var.scale;
     let mut parts: Vec<PhantomPart> = Vec::new();

@@ -7,7 +7,7 @@ use nape_manifest::Role;
 use crate::bones::Bone;
 use crate::layout::{Layout, MM, mm};
 use crate::sdf::{P3, Sdf, V3};
-use crate::sweep::{CrossCurve, Layer, Muscle, MuscleSpec, Obstacle, SphereSet, sweep};
+use crate::sweep::{CrossCurve, FINE_V, Layer, Muscle, MuscleSpec, Obstacle, SphereSet, sweep};
 
 /// One muscle file (left side; the right side is its mirror image).
 pub(crate) struct MuscleDef {
@@ -90,6 +90,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             obstacles: obstacles(bones, &[]),
             clearance: 1.0 * MM,
             edge: edge(2.0),
+            pins: Vec::new(),
         };
         sweep(&spec)
     };
@@ -114,6 +115,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(2.5),
+            pins: Vec::new(),
         };
         sweep(&spec)
     };
@@ -145,6 +147,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(3.5),
+            pins: Vec::new(),
         };
         sweep(&spec)
     };
@@ -165,29 +168,23 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let c7 = find(bones, "c7");
         let t1 = find(bones, "t1");
         let t2 = find(bones, "t2");
-        // Each spinous tip holds the ridge over about 5 mm.
-        let around = |bone: &Sdf, p: P3| {
-            [2.5, 0.0, -2.5].map(|dz| snap(bone, p + V3::z() * (dz * MM), V3::y(), 1.5 * MM))
-        };
-        let [c7a, c7b, c7c] = around(c7, tip("C7"));
-        let [t1a, t1b, t1c] = around(t1, tip("T1"));
-        let [t2a, t2b, t2c] = around(t2, tip("T2"));
+        // The ridge runs over each spinous tip, 1.5 mm inside it: one point per tip (several
+        // points wrapped around a tip fold the slab onto itself). Each sits on a column of
+        // the sweep's fine grid and is pinned to a ridge vertex, so the mesh does enter the
+        // tip.
+        let on_tip = |bone: &Sdf, label: &str| snap(bone, tip(label), V3::y(), 1.5 * MM);
+        let col = |j: usize| j as f64 / FINE_V as f64;
+        let tips = [col(28), col(38), 1.0];
         let origin = CrossCurve::with_knots(
             vec![
                 snap(cranium, head.p(30.0, 62.0, 30.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
                 snap(cranium, head.p(2.0, 72.0, 38.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
                 mm(2.0, 50.0, 88.0 * lay.var.neck_length),
-                c7a,
-                c7b,
-                c7c,
-                t1a,
-                t1b,
-                t1c,
-                t2a,
-                t2b,
-                t2c,
+                on_tip(c7, "C7"),
+                on_tip(t1, "T1"),
+                on_tip(t2, "T2"),
             ],
-            vec![0.0, 0.08, 0.33, 0.56, 0.58, 0.60, 0.78, 0.8, 0.82, 0.97, 0.985, 1.0],
+            vec![0.0, 0.08, 0.33, tips[0], tips[1], tips[2]],
         );
         let insertion = CrossCurve::with_knots(
             vec![
@@ -220,6 +217,7 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             obstacles: obstacles(bones, &done),
             clearance: 1.5 * MM,
             edge: edge(4.5),
+            pins: tips.to_vec(),
         };
         sweep(&spec)
     };

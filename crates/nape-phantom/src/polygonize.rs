@@ -17,6 +17,7 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 use smallvec::SmallVec;
 
+use crate::layout::SplitMix64;
 use crate::sdf::{Aabb, P3, Sdf, V3};
 
 /// A triangle mesh under construction.
@@ -41,20 +42,32 @@ const LIPSCHITZ: f64 = 2.0;
 
 /// Polygonizes the zero set of `sdf` inside `bounds`.
 pub(crate) fn polygonize(sdf: &Sdf, bounds: &Aabb, opts: &PolygonizeOptions) -> TriMesh {
-    let t = std::time::Instant::now();
     let mut mesh = marching_tetrahedra(sdf, bounds, opts.h);
-    let t1 = t.elapsed().as_secs_f64();
-    let n0 = mesh.triangles.len();
-    let dbg = |m: &TriMesh, what: &str| {
-        if std::env::var("PHANTOM_DEBUG").is_ok() {
-            let sm = nape_mesh::SurfaceMesh::from_triangles(m.positions.clone(), m.triangles.iter().copied(), "x");
-            eprintln!("DEBUG {what}: {} tris, selfx {}", m.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
-        }
-    };
-    dbg(&mesh, "mt");
     improve(&mut mesh, sdf, opts.h, opts.edge.max(opts.h));
-    eprintln!("TIMING polygonize h {:.2}mm mt {:.3}s ({} tris) improve {:.3}s ({} tris)", opts.h * 1e3, t1, n0, t.elapsed().as_secs_f64() - t1, mesh.triangles.len());
+    perturb(&mut mesh, PERTURBATION * opts.h);
     mesh
+}
+
+/// Size of the final normal perturbation relative to the lattice spacing.
+const PERTURBATION: f64 = 1e-5;
+
+/// Moves every vertex along its normal by a deterministic pseudo-random amount of at most
+/// `delta`, with either sign.
+///
+/// Flat primitives (plates, the cut of a half-space) project their vertices onto one plane
+/// up to rounding, and four vertices coplanar to within about 1e-12 make floating-point
+/// triangle-intersection tests answer at random. A perturbation of a few nanometres puts
+/// such vertices clearly (about 1e-5 of an edge) off each other's planes and changes nothing
+/// else.
+fn perturb(mesh: &mut TriMesh, delta: f64) {
+    let normals = vertex_normals(&mesh.positions, &mesh.triangles);
+    let mut rng = SplitMix64::new(0x5EED_F1A7);
+    for (p, n) in mesh.positions.iter_mut().zip(&normals) {
+        let x = 2.0 * rng.next_f64() - 1.0;
+        // Magnitude between delta/2 and delta.
+        let s = x.signum() * (0.5 + 0.5 * x.abs());
+        *p += n * (s * delta);
+    }
 }
 
 /// A lattice point id: corners are even, cube centres odd.

@@ -111,11 +111,6 @@ pub(crate) enum Sdf {
 }
 
 impl Sdf {
-    /// A capsule of constant radius.
-    pub fn capsule(a: P3, b: P3, r: f64) -> Sdf {
-        Sdf::Cone { a, b, ra: r, rb: r }
-    }
-
     /// A sphere.
     pub fn sphere(c: P3, r: f64) -> Sdf {
         Sdf::Cone { a: c, b: c, ra: r, rb: r }
@@ -389,27 +384,13 @@ pub(crate) fn closest_point_on_triangle(p: &P3, a: &P3, b: &P3, c: &P3) -> P3 {
     a + ab * v + ac * w
 }
 
-/// A rotation whose rows are an orthonormal frame with third row along `z` and first row
-/// as close as possible to `x_hint`.
-pub(crate) fn frame(z: V3, x_hint: V3) -> Matrix3<f64> {
-    let z = z.normalize();
-    let mut x = x_hint - z * x_hint.dot(&z);
-    if x.norm() < 1e-9 {
-        x = if z.x.abs() < 0.9 { V3::x() } else { V3::y() };
-        x -= z * x.dot(&z);
-    }
-    let x = x.normalize();
-    let y = z.cross(&x);
-    Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn cone_is_exact_for_capsules_and_spheres() {
-        let c = Sdf::capsule(P3::new(0.0, 0.0, 0.0), P3::new(1.0, 0.0, 0.0), 0.25);
+        let c = Sdf::Cone { a: P3::new(0.0, 0.0, 0.0), b: P3::new(1.0, 0.0, 0.0), ra: 0.25, rb: 0.25 };
         assert!((c.eval(&P3::new(0.5, 1.0, 0.0)) - 0.75).abs() < 1e-12);
         assert!((c.eval(&P3::new(2.0, 0.0, 0.0)) - 0.75).abs() < 1e-12);
         assert!((c.eval(&P3::new(0.5, 0.0, 0.0)) + 0.25).abs() < 1e-12);

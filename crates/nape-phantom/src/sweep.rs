@@ -82,6 +82,9 @@ pub(crate) struct MuscleSpec<'a> {
     pub clearance: f64,
     /// Target edge length in metres.
     pub edge: f64,
+    /// Values of `v` (multiples of `1 / FINE_V`) that get a column of vertices of their own,
+    /// so that the ridge points placed there are vertices of the mesh.
+    pub pins: Vec<f64>,
 }
 
 /// A swept muscle: its mesh and the spheres whose union approximates it.
@@ -90,7 +93,8 @@ pub(crate) struct Muscle {
     pub spheres: Vec<(P3, f64)>,
 }
 
-const FINE_V: usize = 48;
+/// Columns (across the muscle) of the fine grid the mid-surface is sampled on.
+pub(crate) const FINE_V: usize = 48;
 const FINE_U: usize = 160;
 
 fn catmull_rom(p: &[P3], t: &[f64], x: f64) -> P3 {
@@ -362,7 +366,7 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     mean_frac[FINE_V] = 1.0;
     let h_max = half.iter().copied().fold(0.0, f64::max);
     // Half lens of the representative row: width fraction and lens factor per vertex.
-    let lens_frac: Vec<(f64, f64)> = {
+    let mut lens_frac: Vec<(f64, f64)> = {
         const PHI: usize = 96;
         let pt = |k: usize| {
             let phi = std::f64::consts::PI * k as f64 / PHI as f64;
@@ -403,7 +407,19 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         let t = if d > 0.0 { ((frac - mean_frac[j]) / d).clamp(0.0, 1.0) } else { 0.0 };
         j as f64 + t
     };
-    let v_k: Vec<f64> = lens_frac.iter().map(|&(f, _)| v_of(f)).collect();
+    let mut v_k: Vec<f64> = lens_frac.iter().map(|&(f, _)| v_of(f)).collect();
+    // Pinned columns: the nearest vertex column moves onto the pin (by at most half the
+    // spacing, so the columns stay in order), with the lens factor of its new width fraction.
+    for &pin in &spec.pins {
+        let fv = pin * FINE_V as f64;
+        let nearest = (0..=half_n).min_by(|&a, &b| (v_k[a] - fv).abs().total_cmp(&(v_k[b] - fv).abs()));
+        if let Some(k) = nearest {
+            v_k[k] = fv;
+            let j = (fv.floor() as usize).min(FINE_V - 1);
+            let frac = mean_frac[j] + (mean_frac[j + 1] - mean_frac[j]) * (fv - j as f64);
+            lens_frac[k] = (frac, lens(frac));
+        }
+    }
     // Mid-surface point and unit normal at fractional fine indices.
     let surface = |fu: f64, fv: f64| -> (P3, V3) {
         let i = (fu.floor() as usize).min(FINE_U - 1);
