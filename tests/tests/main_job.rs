@@ -47,7 +47,9 @@ fn default_pipeline_cleans_the_dirty_phantom_and_reruns_nothing() {
             assert_eq!(e[key], true, "{what}: {key}");
         }
         assert!(e["volume_m3"].as_f64().unwrap() > 0.0, "{what}");
-        assert_eq!(e["components"], 1, "{what}: components");
+        // One component per merged part (the skull is cranium + face, the base eight bones).
+        let parts = e["input"].as_array().map_or(1, Vec::len);
+        assert_eq!(e["components"], parts, "{what}: components");
         assert_eq!(e["self_intersections"], 0, "{what}: self-intersections");
         let changed = e["changes"].as_array().unwrap().iter().any(|c| {
             c.as_object()

@@ -14,6 +14,9 @@ use crate::sdf::{P3, Sdf, V3};
 
 /// Joint gap between neighbouring bones, in millimetres.
 const GAP: f64 = 1.5;
+/// Gap between the mandibular condyle and the glenoid fossa, in millimetres: the articular
+/// disc of the temporomandibular joint is about 2-3 mm thick.
+const TMJ_GAP: f64 = 3.0;
 
 /// One bone or cartilage file.
 pub(crate) struct Bone {
@@ -345,7 +348,7 @@ pub(crate) fn bones(lay: &Layout) -> Vec<Bone> {
         "Cranium (neurocranium, with the occipital condyles and mastoid processes)",
         Role::Skull,
         cranium.clone(),
-        cranium.clone().minus(gap(&mandible), k).minus(gap(&vraw[0]), k),
+        cranium.clone().minus(mandible.clone().offset(TMJ_GAP * MM), k).minus(gap(&vraw[0]), k),
         None,
     );
     push(

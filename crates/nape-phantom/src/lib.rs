@@ -324,3 +324,48 @@ fn muscle_name(role: Role) -> &'static str {
         _ => "muscle",
     }
 }
+#[cfg(test)]
+mod probe {
+    use super::*;
+    use crate::sdf::V3;
+    #[test]
+    fn probe_neck() {
+        let var = Variation::CANONICAL;
+        let lay = layout::Layout::new(var);
+        let bone_defs = bones::bones(&lay);
+        let find = |stem: &str| bone_defs.iter().find(|b| b.stem == stem).map(|b| b.raw.clone()).unwrap();
+        let env = skin::envelope(&lay, &find("face"), &find("mandible"));
+        let muscle_defs = muscles::muscles(&lay, &bone_defs, &env, 1.0);
+        let mut spheres = Vec::new();
+        for m in &muscle_defs {
+            for &(c, r) in &m.muscle.spheres {
+                spheres.push((c, r));
+                spheres.push((P3::new(-c.x, c.y, c.z), r));
+            }
+        }
+        let ms = sdf::Sdf::Spheres { set: std::sync::Arc::new(sweep::SphereSet::new(spheres, 12.0 * MM)) };
+        let raw: Vec<sdf::Sdf> = bone_defs.iter().map(|b| b.raw.clone()).collect();
+        let skin_sdf = skin::skin(&lay, &env, &raw, std::slice::from_ref(&ms));
+        let bu = sdf::Sdf::union(0.0, raw.iter().map(|b| b.clone().offset(skin::BONE_CLEARANCE)).collect());
+        let mu = ms.clone().offset(skin::MUSCLE_CLEARANCE);
+        let z = lay.landmarks.mid_neck_z;
+        let c = P3::new(0.0, -3.0 * MM, z);
+        let radius = |f: &sdf::Sdf, d: V3| -> f64 {
+            let mut r = 0.2;
+            while r > 0.0 && f.eval(&(c + d * r)) > 0.0 { r -= 0.0005; }
+            r * 1000.0
+        };
+        let mut per = 0.0;
+        let mut prev: Option<P3> = None;
+        for k in 0..=24 {
+            let a = std::f64::consts::TAU * k as f64 / 24.0;
+            let d = V3::new(a.cos(), a.sin(), 0.0);
+            let rs = radius(&skin_sdf, d);
+            let p = c + d * (rs / 1000.0);
+            if let Some(q) = prev { per += (p - q).norm(); }
+            prev = Some(p);
+            println!("{:5.0} deg skin {:6.1} env {:6.1} bones {:6.1} muscles {:6.1}", a.to_degrees(), rs, radius(&env, d), radius(&bu, d), radius(&mu, d));
+        }
+        println!("perimeter {per:.3} z {z}");
+    }
+}

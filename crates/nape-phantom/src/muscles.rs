@@ -102,8 +102,8 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let spec = MuscleSpec {
             curves: vec![
                 CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)], V3::new(0.0, -0.4, -1.0), 1.0 * MM)),
-                CrossCurve::by_length(vec![lx(lay, 4.0, -68.0, 66.0), lx(lay, 16.0, -60.0, 66.0)]),
-                CrossCurve::by_length(vec![lx(lay, 3.0, -61.0, 40.0), lx(lay, 17.0, -54.0, 40.0)]),
+                CrossCurve::by_length(vec![lx(lay, 4.0, -65.0, 66.0), lx(lay, 16.0, -58.0, 66.0)]),
+                CrossCurve::by_length(vec![lx(lay, 3.0, -59.0, 40.0), lx(lay, 17.0, -53.0, 40.0)]),
                 CrossCurve::by_length(vec![mm(4.0, -56.0, 0.0), mm(19.0, -53.0, 0.0)]),
                 CrossCurve::by_length(vec![mm(5.0, -49.5, -25.0), mm(19.0, -48.5, -25.0)]),
                 CrossCurve::by_length(snap_all(sternum, &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)], V3::new(0.0, 1.0, 0.3), 2.0 * MM)),

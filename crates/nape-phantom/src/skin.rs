@@ -29,8 +29,8 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     let neck = Sdf::EllipticCylinder {
         c: mm(0.0, -3.0, 0.5 * (top + bottom)),
         axes: nalgebra::Matrix3::identity(),
-        rx: 59.0 * g * MM,
-        ry: 60.0 * g * MM,
+        rx: 55.0 * g * MM,
+        ry: 55.0 * g * MM,
         hz: 0.5 * (top - bottom) * MM,
         round: 30.0 * MM,
     };
@@ -57,7 +57,7 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         ell((0.0, -19.5, 70.0), (82.0, 104.0, 91.0)),
         ell((0.0, -50.0, 22.0), (74.0, 42.0, 32.0)),
         ell((0.0, -78.0, 12.0), (64.0, 52.0, 46.0)),
-        ell((0.0, -62.0, -34.0), (58.0, 58.0, 34.0)),
+        ell((0.0, -62.0, -30.0), (58.0, 58.0, 30.0)),
         Sdf::Cone { a: h.p(0.0, -122.0, 42.0), b: h.p(0.0, -140.0, 14.0), ra: h.l(8.0), rb: h.l(10.0) },
         ell((0.0, -118.0, -20.0), (26.0, 12.0, 14.0)),
         ell((0.0, 45.0, -10.0), (60.0, 40.0, 40.0)),
@@ -87,7 +87,7 @@ pub(crate) fn skin(lay: &Layout, envelope: &Sdf, bones: &[Sdf], muscles: &[Sdf])
     let bone_terms: Vec<Sdf> = bones.iter().map(|b| b.clone().offset(BONE_CLEARANCE)).collect();
     let muscle_terms: Vec<Sdf> = muscles.iter().map(|m| m.clone().offset(MUSCLE_CLEARANCE)).collect();
     let all = Sdf::union(
-        12.0 * MM,
+        8.0 * MM,
         vec![envelope.clone(), Sdf::union(0.0, bone_terms), Sdf::union(0.0, muscle_terms)],
     );
     all.intersect(Sdf::HalfSpace { n: -V3::z(), d: -lay.landmarks.bust_bottom_z }, 15.0 * MM)

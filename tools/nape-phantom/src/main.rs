@@ -59,7 +59,11 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: &Cli) -> Result<()> {
-    let options = PhantomOptions { resolution: cli.resolution, seed: cli.seed, dirty: cli.dirty };
+    let options = PhantomOptions {
+        resolution: cli.resolution,
+        seed: cli.seed,
+        dirty: cli.dirty,
+    };
     let t = Instant::now();
     let phantom = generate(&options).context("generating the phantom")?;
     let seconds = t.elapsed().as_secs_f64();
@@ -90,7 +94,10 @@ fn write(phantom: &Phantom, out: &Path, seconds: f64) -> Result<()> {
     )];
     for part in &phantom.parts {
         let path = out.join(format!("{}.obj", part.stem));
-        let comments = [header[0].clone(), format!("{} ({}, {})", part.name, part.role, part.side.name())];
+        let comments = [
+            header[0].clone(),
+            format!("{} ({}, {})", part.name, part.role, part.side.name()),
+        ];
         write_obj_with_header(&path, &part.mesh, &comments)?;
     }
     let info = describe(phantom, seconds);

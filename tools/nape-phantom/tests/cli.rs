@@ -12,7 +12,10 @@ use nape_meshio::{ReadOptions, read_mesh};
 use serde_json::Value;
 
 fn phantom(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nape-phantom")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_nape-phantom"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn stderr(o: &Output) -> String {
@@ -32,7 +35,14 @@ fn files_in(dir: &Path) -> Vec<String> {
 fn writes_every_part_a_manifest_and_a_description() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ph");
-    let o = phantom(&["--out", out.to_str().unwrap(), "--resolution", "1", "--seed", "3"]);
+    let o = phantom(&[
+        "--out",
+        out.to_str().unwrap(),
+        "--resolution",
+        "1",
+        "--seed",
+        "3",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
 
     let manifest = Manifest::load(&out.join("manifest.toml")).unwrap();
@@ -50,14 +60,28 @@ fn writes_every_part_a_manifest_and_a_description() {
         let mesh = read_mesh(&out.join(&entry.file), &ReadOptions::new(entry.units)).unwrap();
         let q = assess(&mesh);
         assert!(q.is_watertight_solid(), "{}: {q:?}", entry.file.display());
-        assert_eq!(mesh.face_count() as u64, part["triangles"].as_u64().unwrap());
+        assert_eq!(
+            mesh.face_count() as u64,
+            part["triangles"].as_u64().unwrap()
+        );
     }
     // Nothing but the parts, the manifest and the description.
     assert_eq!(files_in(&out).len(), manifest.mesh.len() + 2);
     // Every contract role is present.
     for role in [
-        "skull", "mandible", "C1", "C7", "hyoid", "thyroid", "cricoid", "base",
-        "sternocleidomastoid", "sternohyoid", "thyrohyoid", "trapezius", "skin",
+        "skull",
+        "mandible",
+        "C1",
+        "C7",
+        "hyoid",
+        "thyroid",
+        "cricoid",
+        "base",
+        "sternocleidomastoid",
+        "sternohyoid",
+        "thyrohyoid",
+        "trapezius",
+        "skin",
     ] {
         assert!(
             manifest.mesh.iter().any(|m| m.role.name() == role),
@@ -70,7 +94,14 @@ fn writes_every_part_a_manifest_and_a_description() {
 fn dirty_output_is_dirty() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("dirty");
-    let o = phantom(&["--out", out.to_str().unwrap(), "--resolution", "1", "--dirty", "-q"]);
+    let o = phantom(&[
+        "--out",
+        out.to_str().unwrap(),
+        "--resolution",
+        "1",
+        "--dirty",
+        "-q",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(o.stderr.is_empty(), "-q printed {}", stderr(&o));
     let manifest = Manifest::load(&out.join("manifest.toml")).unwrap();
@@ -106,6 +137,9 @@ fn unwritable_output_is_an_error_naming_the_path() {
     let o = phantom(&["--out", file.to_str().unwrap(), "--resolution", "1"]);
     assert_eq!(o.status.code(), Some(1));
     let msg = stderr(&o);
-    assert!(msg.contains("occupied") && !msg.contains("panicked"), "{msg}");
+    assert!(
+        msg.contains("occupied") && !msg.contains("panicked"),
+        "{msg}"
+    );
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a directory");
 }

@@ -30,8 +30,8 @@ use nape_mesh::LengthUnit;
 use nape_volume::quality::QualitySummary;
 use nape_volume::{ExtrudeOptions, ExtrudeStats, QuadStrategy, VolumeMesh, VtuData, VtuEncoding};
 use nape_volume_tool::{TetOptions, TetRunner, tetrahedralize};
-use tetgen_sys::isolate::{self, Worker};
 use serde::Serialize;
+use tetgen_sys::isolate::{self, Worker};
 
 /// The hidden subcommand the tool re-executes itself with to run TetGen in a child.
 const WORKER: &str = "__tetgen-worker";
@@ -311,8 +311,8 @@ fn run(cli: &Cli) -> Result<String> {
                 body: common.body_id,
                 runner: TetRunner::Isolated(worker),
             };
-            let out = tetrahedralize(&surface, &opts)
-                .map_err(|e| anyhow::anyhow!(surface_name(&e)))?;
+            let out =
+                tetrahedralize(&surface, &opts).map_err(|e| anyhow::anyhow!(surface_name(&e)))?;
             let params = serde_json::json!({
                 "max_volume_m3": a.max_volume,
                 "radius_edge": a.radius_edge,

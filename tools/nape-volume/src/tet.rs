@@ -160,9 +160,7 @@ pub fn tetrahedralize(surface: &SurfaceMesh, opts: &TetOptions) -> Result<TetOut
             n.swap(1, 2);
         }
         if v == 0.0 || !v.is_finite() {
-            return Err(TetError::BadOutput(format!(
-                "tetrahedron {ti} is flat"
-            )));
+            return Err(TetError::BadOutput(format!("tetrahedron {ti} is flat")));
         }
         let region = if out.attributes_per_tet > 0 {
             out.tet_attributes[ti * out.attributes_per_tet] as i32
