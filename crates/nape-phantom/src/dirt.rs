@@ -25,12 +25,60 @@ pub struct DirtReport {
 /// Which dirt goes into which part.
 pub(crate) fn plan(stem: &str) -> Option<DirtPlan> {
     let p = match stem {
-        "cranium" => DirtPlan { seam: true, closed_fragments: 1, open_fragments: 0, inner_shell: Some(5.0), fins: 0, duplicates: 0, degenerate: 0 },
-        "c4" => DirtPlan { seam: false, closed_fragments: 0, open_fragments: 0, inner_shell: Some(2.5), fins: 0, duplicates: 0, degenerate: 0 },
-        "mandible" => DirtPlan { seam: false, closed_fragments: 0, open_fragments: 0, inner_shell: None, fins: 0, duplicates: 3, degenerate: 4 },
-        "sternocleidomastoid-right" => DirtPlan { seam: true, closed_fragments: 2, open_fragments: 2, inner_shell: None, fins: 0, duplicates: 0, degenerate: 0 },
-        "thyrohyoid-right" => DirtPlan { seam: false, closed_fragments: 3, open_fragments: 0, inner_shell: None, fins: 0, duplicates: 0, degenerate: 0 },
-        "trapezius-left" => DirtPlan { seam: true, closed_fragments: 0, open_fragments: 2, inner_shell: None, fins: 4, duplicates: 0, degenerate: 0 },
+        "cranium" => DirtPlan {
+            seam: true,
+            closed_fragments: 1,
+            open_fragments: 0,
+            inner_shell: Some(5.0),
+            fins: 0,
+            duplicates: 0,
+            degenerate: 0,
+        },
+        "c4" => DirtPlan {
+            seam: false,
+            closed_fragments: 0,
+            open_fragments: 0,
+            inner_shell: Some(2.5),
+            fins: 0,
+            duplicates: 0,
+            degenerate: 0,
+        },
+        "mandible" => DirtPlan {
+            seam: false,
+            closed_fragments: 0,
+            open_fragments: 0,
+            inner_shell: None,
+            fins: 0,
+            duplicates: 3,
+            degenerate: 4,
+        },
+        "sternocleidomastoid-right" => DirtPlan {
+            seam: true,
+            closed_fragments: 2,
+            open_fragments: 2,
+            inner_shell: None,
+            fins: 0,
+            duplicates: 0,
+            degenerate: 0,
+        },
+        "thyrohyoid-right" => DirtPlan {
+            seam: false,
+            closed_fragments: 3,
+            open_fragments: 0,
+            inner_shell: None,
+            fins: 0,
+            duplicates: 0,
+            degenerate: 0,
+        },
+        "trapezius-left" => DirtPlan {
+            seam: true,
+            closed_fragments: 0,
+            open_fragments: 2,
+            inner_shell: None,
+            fins: 4,
+            duplicates: 0,
+            degenerate: 0,
+        },
         _ => return None,
     };
     Some(p)
@@ -52,7 +100,11 @@ pub(crate) struct DirtPlan {
 fn normals(m: &SurfaceMesh) -> Vec<Vector> {
     let mut n = vec![Vector::zeros(); m.positions.len()];
     for f in &m.faces {
-        let (a, b, c) = (m.positions[f[0] as usize], m.positions[f[1] as usize], m.positions[f[2] as usize]);
+        let (a, b, c) = (
+            m.positions[f[0] as usize],
+            m.positions[f[1] as usize],
+            m.positions[f[2] as usize],
+        );
         let fnrm = (b - a).cross(&(c - a));
         for &v in f.iter() {
             n[v as usize] += fnrm;
@@ -71,18 +123,43 @@ fn normals(m: &SurfaceMesh) -> Vec<Vector> {
 fn icosphere(c: Point, r: f64) -> (Vec<Point>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v: Vec<Vector> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| Vector::new(x, y, z).normalize())
     .collect();
     let faces: [[u32; 3]; 20] = [
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     let mut mid = std::collections::HashMap::new();
     let mut out = Vec::new();
@@ -115,7 +192,12 @@ fn add(m: &mut SurfaceMesh, pts: Vec<Point>, tris: &[[u32; 3]], flip: bool) {
 
 /// Injects the planned dirt into `m` (a clean triangle mesh in metres). `inside` is a point
 /// well inside the part, used for the inner shell.
-pub(crate) fn apply(m: &mut SurfaceMesh, plan: &DirtPlan, inside: Point, rng: &mut SplitMix64) -> DirtReport {
+pub(crate) fn apply(
+    m: &mut SurfaceMesh,
+    plan: &DirtPlan,
+    inside: Point,
+    rng: &mut SplitMix64,
+) -> DirtReport {
     let mut rep = DirtReport::default();
     let nrm = normals(m);
     let nv = m.positions.len();
@@ -153,41 +235,53 @@ pub(crate) fn apply(m: &mut SurfaceMesh, plan: &DirtPlan, inside: Point, rng: &m
         rep.degenerate_faces += 1;
     }
     // Seam: split the vertices shared by faces on both sides of a plane.
-    if plan.seam {
-        if let Some((lo, hi)) = m.bounds() {
-            let ext = hi - lo;
-            let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
-            let cut = lo[axis] + ext[axis] * (0.4 + 0.2 * rng.next_f64());
-            let side: Vec<bool> = m.faces[..nf]
-                .iter()
-                .map(|f| f.iter().map(|&i| m.positions[i as usize][axis]).sum::<f64>() / f.len() as f64 > cut)
-                .collect();
-            let mut on_a = vec![false; nv];
-            let mut on_b = vec![false; nv];
-            for (f, &s) in m.faces[..nf].iter().zip(&side) {
-                for &i in f.iter() {
-                    if s {
-                        on_b[i as usize] = true;
-                    } else {
-                        on_a[i as usize] = true;
-                    }
-                }
-            }
-            let mut copy = vec![u32::MAX; nv];
-            for v in 0..nv {
-                if on_a[v] && on_b[v] {
-                    copy[v] = m.positions.len() as u32;
-                    let p = m.positions[v];
-                    m.positions.push(p);
-                    rep.seam_vertices += 1;
-                }
-            }
-            for (f, &s) in m.faces[..nf].iter_mut().zip(&side) {
+    if plan.seam
+        && let Some((lo, hi)) = m.bounds()
+    {
+        let ext = hi - lo;
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
+        let cut = lo[axis] + ext[axis] * (0.4 + 0.2 * rng.next_f64());
+        let side: Vec<bool> = m.faces[..nf]
+            .iter()
+            .map(|f| {
+                f.iter()
+                    .map(|&i| m.positions[i as usize][axis])
+                    .sum::<f64>()
+                    / f.len() as f64
+                    > cut
+            })
+            .collect();
+        let mut on_a = vec![false; nv];
+        let mut on_b = vec![false; nv];
+        for (f, &s) in m.faces[..nf].iter().zip(&side) {
+            for &i in f.iter() {
                 if s {
-                    for i in f.iter_mut() {
-                        if copy[*i as usize] != u32::MAX {
-                            *i = copy[*i as usize];
-                        }
+                    on_b[i as usize] = true;
+                } else {
+                    on_a[i as usize] = true;
+                }
+            }
+        }
+        let mut copy = vec![u32::MAX; nv];
+        for v in 0..nv {
+            if on_a[v] && on_b[v] {
+                copy[v] = m.positions.len() as u32;
+                let p = m.positions[v];
+                m.positions.push(p);
+                rep.seam_vertices += 1;
+            }
+        }
+        for (f, &s) in m.faces[..nf].iter_mut().zip(&side) {
+            if s {
+                for i in f.iter_mut() {
+                    if copy[*i as usize] != u32::MAX {
+                        *i = copy[*i as usize];
                     }
                 }
             }
@@ -214,7 +308,12 @@ pub(crate) fn apply(m: &mut SurfaceMesh, plan: &DirtPlan, inside: Point, rng: &m
         let (pts, tris) = icosphere(c, 1.5 * MM);
         let keep: Vec<[u32; 3]> = tris
             .into_iter()
-            .filter(|t| t.iter().map(|&i| (pts[i as usize] - c).dot(&n)).sum::<f64>() > 0.0)
+            .filter(|t| {
+                t.iter()
+                    .map(|&i| (pts[i as usize] - c).dot(&n))
+                    .sum::<f64>()
+                    > 0.0
+            })
             .collect();
         add(m, pts, &keep, false);
         rep.stray_fragments += 1;

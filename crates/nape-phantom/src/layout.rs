@@ -107,7 +107,13 @@ pub(crate) struct Frame {
 impl Frame {
     /// The world frame at `o` (metres) with a scale.
     pub fn at(o: P3, scale: f64) -> Frame {
-        Frame { o, ex: V3::x(), ey: V3::y(), ez: V3::z(), scale }
+        Frame {
+            o,
+            ex: V3::x(),
+            ey: V3::y(),
+            ez: V3::z(),
+            scale,
+        }
     }
 
     /// A local point given in millimetres, in world metres.
@@ -188,8 +194,7 @@ pub(crate) struct Layout {
     pub head: Frame,
     /// Larynx frame (world axes, larynx scale) at the C3/C4 level, on the midline.
     pub larynx: Frame,
-    /// Frame of the shoulder girdle: world at the origin, x scaled by `shoulders` in
-    /// [`Layout::girdle`].
+    /// Landmarks, before the overall scale.
     pub landmarks: Landmarks,
 }
 
@@ -240,7 +245,13 @@ impl Layout {
             let ez = V3::new(0.0, slope(z), 1.0).normalize();
             let ex = V3::x();
             let ey = ez.cross(&ex);
-            Frame { o: mm(0.0, y_of(z), z), ex, ey, ez, scale: 1.0 }
+            Frame {
+                o: mm(0.0, y_of(z), z),
+                ex,
+                ey,
+                ez,
+                scale: 1.0,
+            }
         };
         // Spinous tips (local y, z), pillar x, transverse tip x.
         let tips: [(f64, f64, f64, f64); 6] = [
@@ -257,7 +268,10 @@ impl Layout {
         let _ = c2_d;
         let c2_frame = frame_at(c2_z);
         let dens = c2_frame.p(0.0, -1.0, 0.0);
-        let c1_frame = Frame { o: dens + c2_frame.ez * ((c1_centre - c2_z) * MM / c2_frame.ez.z), ..c2_frame };
+        let c1_frame = Frame {
+            o: dens + c2_frame.ez * ((c1_centre - c2_z) * MM / c2_frame.ez.z),
+            ..c2_frame
+        };
         vertebrae.push(Vertebra {
             label: "C1",
             kind: VertebraKind::Atlas,
@@ -284,10 +298,19 @@ impl Layout {
             });
         }
         // Thoracic: T1 at the origin, T2 and T3 below (4 mm discs).
-        let thoracic: [(&str, f64, f64, f64, f64, (f64, f64)); 3] = [
+        // (label, width, depth, height, centre z, spinous tip)
+        type Thoracic = (&'static str, f64, f64, f64, f64, (f64, f64));
+        let thoracic: [Thoracic; 3] = [
             ("T1", 27.0, 18.0, 18.0, 0.0, (58.0, -10.0)),
             ("T2", 28.0, 20.0, 19.0, -(9.0 + 4.0 + 9.5), (57.0, -9.5)),
-            ("T3", 28.0, 22.0, 20.0, -(9.0 + 4.0 + 19.0 + 4.0 + 10.0), (60.0, -10.0)),
+            (
+                "T3",
+                28.0,
+                22.0,
+                20.0,
+                -(9.0 + 4.0 + 19.0 + 4.0 + 10.0),
+                (60.0, -10.0),
+            ),
         ];
         for &(label, w, d, h, zc, tip) in &thoracic {
             vertebrae.push(Vertebra {
@@ -316,7 +339,10 @@ impl Layout {
         };
         // Larynx frame: on the midline at the C4 level, 2 mm in front of nothing in
         // particular: the larynx coordinates below are given relative to (0, 0, z_C4).
-        let c4 = vertebrae.iter().find(|v| v.label == "C4").map_or(P3::origin(), |v| v.frame.o);
+        let c4 = vertebrae
+            .iter()
+            .find(|v| v.label == "C4")
+            .map_or(P3::origin(), |v| v.frame.o);
         let larynx = Frame::at(P3::new(0.0, c4.y, c4.z), var.larynx);
         let mastoid_tip_left = head.p(42.0, -24.0, -3.0 - 4.5);
         let jugular_notch = mm(0.0, -62.0, -36.0);
@@ -336,7 +362,13 @@ impl Layout {
             laryngeal_prominence,
             bust_bottom_z: -210.0 * MM,
         };
-        Layout { var, vertebrae, head, larynx, landmarks }
+        Layout {
+            var,
+            vertebrae,
+            head,
+            larynx,
+            landmarks,
+        }
     }
 
     /// A point of the shoulder girdle given in millimetres (left side), with the lateral

@@ -1,6 +1,78 @@
 //! A procedural, deterministic adult neck: nape's embedded default data set.
 //!
-//! (Documentation is completed below.)
+//! [`generate`] builds a head-neck-shoulders bust the way the real data set (BodyParts3D
+//! bones and muscles, a MakeHuman skin) comes: one closed triangle surface per part, with a
+//! role manifest ([`Phantom::manifest`]) that the rest of the pipeline reads. It needs no
+//! files, so the pipeline, its tests and its examples always have an anatomy to work on.
+//!
+//! # Frame and units
+//!
+//! Positions are in metres, in the frame described by [`AXES`]: +x is the subject's left,
+//! +y posterior, +z superior (as in BodyParts3D), and the origin is the centre of the body of
+//! the first thoracic vertebra (T1). The cervical column rises along +z with a slight
+//! lordosis; the head sits on the atlas in 7 degrees of extension.
+//!
+//! # Parts
+//!
+//! Bones and cartilages are signed distance functions (unions of round cones, ellipsoids,
+//! elliptic cylinders and thickened triangles) polygonized by marching tetrahedra on a
+//! body-centred cubic lattice, then remeshed. Each bone is carved by its neighbours dilated
+//! by a joint gap (1.5 mm; 3 mm at the temporomandibular joint, for the articular disc), so
+//! the bones are pairwise disjoint by construction. The muscles are slabs swept between an
+//! origin ridge and an insertion ridge that sit a little inside the bones they attach to
+//! ([`PhantomPart::attachments`]); they keep clear of every other bone and of each other.
+//! The parts, in manifest order:
+//!
+//! | Stem | Role | What it is |
+//! |------|------|------------|
+//! | `cranium`, `face` | skull | neurocranium (condyles, mastoids) and facial skeleton: one rigid body |
+//! | `mandible` | mandible | the lower jaw |
+//! | `c1` ... `c7` | C1 ... C7 | the cervical vertebrae, each its own rigid body |
+//! | `hyoid`, `thyroid`, `cricoid` | hyoid, thyroid, cricoid | the hyoid bone and the laryngeal cartilages |
+//! | `t1`, `t2`, `t3`, `sternum`, `clavicle-*`, `scapula-*` | base | the fixed thorax and shoulder girdle: one body |
+//! | `sternocleidomastoid-*` | sternocleidomastoid | mastoid and nuchal line to the manubrium and medial clavicle |
+//! | `sternohyoid-*` | sternohyoid | hyoid body to the back of the manubrium |
+//! | `thyrohyoid-*` | thyrohyoid | thyroid lamina to the greater horn of the hyoid |
+//! | `trapezius-*` | trapezius | nuchal line and spinous processes C7-T2 to the lateral clavicle, acromion and scapular spine |
+//! | `skin` | skin | the bust surface, at least 3 mm outside every other part |
+//!
+//! `*` is `left` or `right`; right parts are exact mirror images of the left ones.
+//!
+//! # Options
+//!
+//! [`PhantomOptions`] has three knobs:
+//!
+//! - `resolution` (1 to [`MAX_RESOLUTION`], default 2): triangle counts grow about linearly
+//!   with it. Resolution 2 has about 96 000 triangles in all.
+//! - `seed` (default 0): seed 0 is the canonical phantom; any other seed scales parts of the
+//!   anatomy by factors near 1 (see [`Variation`]). The same options always give a
+//!   bit-identical phantom.
+//! - `dirty` (default false): inject the defects of real data into some parts, as listed
+//!   below, and report them in [`PhantomPart::dirt`].
+//!
+//! # Dirt
+//!
+//! Real anatomy meshes are rarely clean. A dirty phantom carries every kind of defect the
+//! cleaning stage must repair, each in a known place, and only defects that can be repaired
+//! back to the clean part ([`DirtReport`] counts them):
+//!
+//! | Part | Dirt |
+//! |------|------|
+//! | `cranium` | an open seam (vertices duplicated along a plane), a stray closed fragment, an inverted inner shell (5 mm) |
+//! | `c4` | an inverted inner shell (2.5 mm) |
+//! | `mandible` | 3 duplicate faces, 4 degenerate faces (a repeated corner, collinear corners) |
+//! | `sternocleidomastoid-right` | an open seam, 2 closed and 2 open stray fragments |
+//! | `thyrohyoid-right` | 3 closed stray fragments |
+//! | `trapezius-left` | an open seam, 2 open stray fragments, 4 fins (non-manifold edges) |
+//!
+//! # Plausibility
+//!
+//! The canonical phantom is an average adult male: the cervical column (top of the atlas to
+//! the bottom of the C7 body, [`Landmarks`]) is about 0.12 m, the neck circumference at
+//! mid-neck about 0.38 m (adult males: 0.36-0.40 m), and the hyoid, thyroid and cricoid sit
+//! at the levels of C3, C4-C5 and C6. The tests of this crate check these targets, and that
+//! every part is a closed, outward-oriented 2-manifold of one component without
+//! self-intersections.
 
 mod bones;
 mod dirt;
@@ -40,7 +112,11 @@ pub struct PhantomOptions {
 
 impl Default for PhantomOptions {
     fn default() -> Self {
-        PhantomOptions { resolution: 2, seed: 0, dirty: false }
+        PhantomOptions {
+            resolution: 2,
+            seed: 0,
+            dirty: false,
+        }
     }
 }
 
@@ -151,13 +227,21 @@ const H_SKIN: f64 = 5.0 * MM;
 const EDGE_SKIN: f64 = 8.0 * MM;
 
 fn to_surface(m: &TriMesh, stem: &str, scale: f64) -> SurfaceMesh {
-    let pos = m.positions.iter().map(|p| P3::from(p.coords * scale)).collect();
+    let pos = m
+        .positions
+        .iter()
+        .map(|p| P3::from(p.coords * scale))
+        .collect();
     SurfaceMesh::from_triangles(pos, m.triangles.iter().copied(), stem)
 }
 
 fn mirrored(m: &TriMesh) -> TriMesh {
     TriMesh {
-        positions: m.positions.iter().map(|p| P3::new(-p.x, p.y, p.z)).collect(),
+        positions: m
+            .positions
+            .iter()
+            .map(|p| P3::new(-p.x, p.y, p.z))
+            .collect(),
         triangles: m.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect(),
     }
 }
@@ -165,7 +249,9 @@ fn mirrored(m: &TriMesh) -> TriMesh {
 /// Generates the phantom.
 pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     if !(1..=MAX_RESOLUTION).contains(&options.resolution) {
-        return Err(PhantomError::Resolution { resolution: options.resolution });
+        return Err(PhantomError::Resolution {
+            resolution: options.resolution,
+        });
     }
     let density = (f64::from(options.resolution) / 2.0).sqrt();
     let var = Variation::from_seed(options.seed);
@@ -183,7 +269,14 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
             // Below the default resolution the lattice coarsens more slowly than the target
             // edge, so that thin processes survive.
             let lattice = h / density.max(1.0) * (1.0 / density.min(1.0)).powf(0.25);
-            Some(polygonize(&b.sdf, &b.sdf.bounds(), &PolygonizeOptions { h: lattice, edge: edge / density }))
+            Some(polygonize(
+                &b.sdf,
+                &b.sdf.bounds(),
+                &PolygonizeOptions {
+                    h: lattice,
+                    edge: edge / density,
+                },
+            ))
         })
         .collect();
     let mut bone_meshes: Vec<TriMesh> = Vec::with_capacity(bone_defs.len());
@@ -200,9 +293,16 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     }
 
     // Muscles (left side built, right side mirrored).
-    let find = |stem: &str| bone_defs.iter().find(|b| b.stem == stem).map(|b| b.raw.clone());
+    let find = |stem: &str| {
+        bone_defs
+            .iter()
+            .find(|b| b.stem == stem)
+            .map(|b| b.raw.clone())
+    };
     let (Some(face), Some(jaw)) = (find("face"), find("mandible")) else {
-        return Err(PhantomError::EmptyPart { part: "face".into() });
+        return Err(PhantomError::EmptyPart {
+            part: "face".into(),
+        });
     };
     let env = skin::envelope(&lay, &face, &jaw);
     let muscle_defs = muscles::muscles(&lay, &bone_defs, &env, density);
@@ -223,7 +323,10 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     let skin_mesh = polygonize(
         &skin_sdf,
         &skin::skin_bounds(&skin_sdf, &lay),
-        &PolygonizeOptions { h: H_SKIN / density, edge: EDGE_SKIN / density },
+        &PolygonizeOptions {
+            h: H_SKIN / density,
+            edge: EDGE_SKIN / density,
+        },
     );
 
     // Assemble in manifest order.
@@ -242,13 +345,26 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     }
     for m in &muscle_defs {
         let base = m.role.name();
-        for (side, mesh) in [(Side::Left, m.muscle.mesh.clone()), (Side::Right, mirrored(&m.muscle.mesh))] {
+        for (side, mesh) in [
+            (Side::Left, m.muscle.mesh.clone()),
+            (Side::Right, mirrored(&m.muscle.mesh)),
+        ] {
             let stem = format!("{base}-{}", side.name());
-            let name = format!("{} {}", if side == Side::Left { "Left" } else { "Right" }, muscle_name(m.role));
+            let name = format!(
+                "{} {}",
+                if side == Side::Left { "Left" } else { "Right" },
+                muscle_name(m.role)
+            );
             let attachments = m
                 .attachments
                 .iter()
-                .map(|a| if side == Side::Right { a.replace("-left", "-right") } else { a.to_string() })
+                .map(|a| {
+                    if side == Side::Right {
+                        a.replace("-left", "-right")
+                    } else {
+                        a.to_string()
+                    }
+                })
                 .collect();
             parts.push(PhantomPart {
                 mesh: to_surface(&mesh, &stem, s),
@@ -273,7 +389,9 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     parts.sort_by_key(|p| (p.role, p.side));
     for p in &parts {
         if p.mesh.faces.is_empty() {
-            return Err(PhantomError::EmptyPart { part: p.stem.clone() });
+            return Err(PhantomError::EmptyPart {
+                part: p.stem.clone(),
+            });
         }
     }
     if options.dirty {
@@ -282,7 +400,10 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
             if let Some(plan) = dirt::plan(&p.stem) {
                 let inside = interior_point(&p.stem, &lay).map(|q| P3::from(q.coords * s));
                 let c = inside.unwrap_or_else(|| {
-                    p.mesh.bounds().map(|(a, b)| nalgebra::center(&a, &b)).unwrap_or(P3::origin())
+                    p.mesh
+                        .bounds()
+                        .map(|(a, b)| nalgebra::center(&a, &b))
+                        .unwrap_or(P3::origin())
                 });
                 p.dirt = dirt::apply(&mut p.mesh, &plan, c, &mut rng);
             }
@@ -290,7 +411,12 @@ pub fn generate(options: &PhantomOptions) -> Result<Phantom, PhantomError> {
     }
     let mut landmarks = lay.landmarks;
     scale_landmarks(&mut landmarks, s);
-    Ok(Phantom { options: *options, variation: var, landmarks, parts })
+    Ok(Phantom {
+        options: *options,
+        variation: var,
+        landmarks,
+        parts,
+    })
 }
 
 /// A point well inside a part that gets an inner shell.
@@ -310,7 +436,12 @@ fn scale_landmarks(l: &mut Landmarks, s: f64) {
     for p in l.vertebra_centres.iter_mut() {
         *p = P3::from(p.coords * s);
     }
-    for p in [&mut l.condyles, &mut l.mastoid_tip_left, &mut l.jugular_notch, &mut l.laryngeal_prominence] {
+    for p in [
+        &mut l.condyles,
+        &mut l.mastoid_tip_left,
+        &mut l.jugular_notch,
+        &mut l.laryngeal_prominence,
+    ] {
         *p = P3::from(p.coords * s);
     }
 }

@@ -19,7 +19,11 @@ pub(crate) struct MuscleDef {
 
 fn find<'a>(bones: &'a [Bone], stem: &str) -> &'a Sdf {
     // Every stem used below exists in `bones::bones`; fall back to the first bone otherwise.
-    bones.iter().find(|b| b.stem == stem).map(|b| &b.sdf).unwrap_or(&bones[0].sdf)
+    bones
+        .iter()
+        .find(|b| b.stem == stem)
+        .map(|b| &b.sdf)
+        .unwrap_or(&bones[0].sdf)
 }
 
 /// Where the ray through `p` along `-outward`, started 25 mm outside, first gets `depth`
@@ -58,7 +62,12 @@ fn lx(lay: &Layout, x: f64, y: f64, z: f64) -> P3 {
 
 /// Builds the left muscles in dependency order (thyrohyoid, sternohyoid,
 /// sternocleidomastoid, trapezius); each later muscle keeps clear of the earlier ones.
-pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64) -> Vec<MuscleDef> {
+pub(crate) fn muscles(
+    lay: &Layout,
+    bones: &[Bone],
+    envelope: &Sdf,
+    density: f64,
+) -> Vec<MuscleDef> {
     let edge = |base_mm: f64| base_mm * MM / density;
     let hyoid = find(bones, "hyoid");
     let thyroid = find(bones, "thyroid");
@@ -73,8 +82,18 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
     // Thyrohyoid: oblique line of the thyroid lamina to the greater horn of the hyoid.
     let th = {
         let out = V3::new(0.81, -0.59, 0.0).normalize();
-        let origin = snap_all(thyroid, &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)], out, 1.2 * MM);
-        let insertion = snap_all(hyoid, &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)], V3::new(0.0, 0.0, -1.0), 1.0 * MM);
+        let origin = snap_all(
+            thyroid,
+            &[lx(lay, 10.0, -45.5, 57.0), lx(lay, 20.0, -31.5, 59.0)],
+            out,
+            1.2 * MM,
+        );
+        let insertion = snap_all(
+            hyoid,
+            &[lx(lay, 13.0, -53.0, 81.5), lx(lay, 20.5, -35.0, 84.5)],
+            V3::new(0.0, 0.0, -1.0),
+            1.0 * MM,
+        );
         // The belly stands off the lamina by its half thickness and a gap.
         let middle: Vec<P3> = origin
             .iter()
@@ -82,7 +101,11 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
             .map(|(a, b)| nalgebra::center(a, b) + out * (5.5 * MM * lay.var.larynx))
             .collect();
         let spec = MuscleSpec {
-            curves: vec![CrossCurve::by_length(origin), CrossCurve::by_length(middle), CrossCurve::by_length(insertion)],
+            curves: vec![
+                CrossCurve::by_length(origin),
+                CrossCurve::by_length(middle),
+                CrossCurve::by_length(insertion),
+            ],
             thickness: 6.0 * MM * lay.var.larynx,
             ramps: [7.0 * MM, 7.0 * MM],
             free_ends: [0.3, 0.3],
@@ -95,18 +118,32 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         sweep(&spec)
     };
     done.push(spheres_sdf(&th));
-    out.push(MuscleDef { role: Role::Thyrohyoid, muscle: th, attachments: vec!["thyroid", "hyoid"] });
+    out.push(MuscleDef {
+        role: Role::Thyrohyoid,
+        muscle: th,
+        attachments: vec!["thyroid", "hyoid"],
+    });
 
     // Sternohyoid: lower border of the hyoid body to the back of the manubrium.
     let sh = {
         let spec = MuscleSpec {
             curves: vec![
-                CrossCurve::by_length(snap_all(hyoid, &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)], V3::new(0.0, -0.4, -1.0), 1.0 * MM)),
+                CrossCurve::by_length(snap_all(
+                    hyoid,
+                    &[lx(lay, 2.0, -62.5, 80.5), lx(lay, 9.0, -60.5, 80.5)],
+                    V3::new(0.0, -0.4, -1.0),
+                    1.0 * MM,
+                )),
                 CrossCurve::by_length(vec![lx(lay, 4.0, -65.0, 66.0), lx(lay, 16.0, -58.0, 66.0)]),
                 CrossCurve::by_length(vec![lx(lay, 3.0, -59.0, 40.0), lx(lay, 17.0, -53.0, 40.0)]),
                 CrossCurve::by_length(vec![mm(4.0, -56.0, 0.0), mm(19.0, -53.0, 0.0)]),
                 CrossCurve::by_length(vec![mm(5.0, -49.5, -25.0), mm(19.0, -48.5, -25.0)]),
-                CrossCurve::by_length(snap_all(sternum, &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)], V3::new(0.0, 1.0, 0.3), 2.0 * MM)),
+                CrossCurve::by_length(snap_all(
+                    sternum,
+                    &[mm(4.0, -52.0, -40.0), mm(19.0, -51.0, -38.0)],
+                    V3::new(0.0, 1.0, 0.3),
+                    2.0 * MM,
+                )),
             ],
             thickness: 6.0 * MM,
             ramps: [7.0 * MM, 8.0 * MM],
@@ -120,16 +157,35 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         sweep(&spec)
     };
     done.push(spheres_sdf(&sh));
-    out.push(MuscleDef { role: Role::Sternohyoid, muscle: sh, attachments: vec!["hyoid", "sternum"] });
+    out.push(MuscleDef {
+        role: Role::Sternohyoid,
+        muscle: sh,
+        attachments: vec!["hyoid", "sternum"],
+    });
 
     // Sternocleidomastoid: mastoid process and superior nuchal line to the manubrium and the
     // medial third of the clavicle.
     let scm = {
-        let top = snap_all(cranium, &[head.p(45.0, -24.0, 0.0), head.p(55.0, 4.0, 20.0)], V3::new(1.0, 0.0, -0.5), 2.0 * MM);
+        let top = snap_all(
+            cranium,
+            &[head.p(45.0, -24.0, 0.0), head.p(55.0, 4.0, 20.0)],
+            V3::new(1.0, 0.0, -0.5),
+            2.0 * MM,
+        );
         let bottom = vec![
-            snap(sternum, mm(6.0, -65.0, -42.0), V3::new(0.0, -1.0, 0.2), 2.0 * MM),
+            snap(
+                sternum,
+                mm(6.0, -65.0, -42.0),
+                V3::new(0.0, -1.0, 0.2),
+                2.0 * MM,
+            ),
             mm(24.0, -67.0, -33.0),
-            snap(clavicle, lay.girdle(50.0, -68.0, -24.0), V3::new(0.0, -0.3, 1.0), 2.0 * MM),
+            snap(
+                clavicle,
+                lay.girdle(50.0, -68.0, -24.0),
+                V3::new(0.0, -0.3, 1.0),
+                2.0 * MM,
+            ),
         ];
         let nz = |z: f64| z * lay.var.neck_length;
         let spec = MuscleSpec {
@@ -163,7 +219,9 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
     // the spine of the scapula.
     let trap = {
         let tip = |label: &str| {
-            lay.vertebra(label).map(|v| v.frame.p(2.0, v.tip.0, v.tip.1)).unwrap_or(P3::origin())
+            lay.vertebra(label)
+                .map(|v| v.frame.p(2.0, v.tip.0, v.tip.1))
+                .unwrap_or(P3::origin())
         };
         let c7 = find(bones, "c7");
         let t1 = find(bones, "t1");
@@ -177,8 +235,18 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         let tips = [col(28), col(38), 1.0];
         let origin = CrossCurve::with_knots(
             vec![
-                snap(cranium, head.p(30.0, 62.0, 30.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
-                snap(cranium, head.p(2.0, 72.0, 38.0), V3::new(0.0, 1.0, -0.5), 2.0 * MM),
+                snap(
+                    cranium,
+                    head.p(30.0, 62.0, 30.0),
+                    V3::new(0.0, 1.0, -0.5),
+                    2.0 * MM,
+                ),
+                snap(
+                    cranium,
+                    head.p(2.0, 72.0, 38.0),
+                    V3::new(0.0, 1.0, -0.5),
+                    2.0 * MM,
+                ),
                 mm(2.0, 50.0, 88.0 * lay.var.neck_length),
                 on_tip(c7, "C7"),
                 on_tip(t1, "T1"),
@@ -188,11 +256,31 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
         );
         let insertion = CrossCurve::with_knots(
             vec![
-                snap(clavicle, lay.girdle(100.0, -44.0, -14.0), V3::new(0.0, 0.5, 1.0), 2.0 * MM),
-                snap(clavicle, lay.girdle(138.0, -14.0, -3.0), V3::new(0.0, 0.3, 1.0), 2.0 * MM),
+                snap(
+                    clavicle,
+                    lay.girdle(100.0, -44.0, -14.0),
+                    V3::new(0.0, 0.5, 1.0),
+                    2.0 * MM,
+                ),
+                snap(
+                    clavicle,
+                    lay.girdle(138.0, -14.0, -3.0),
+                    V3::new(0.0, 0.3, 1.0),
+                    2.0 * MM,
+                ),
                 snap(scapula, lay.girdle(150.0, 6.0, -7.0), V3::z(), 2.0 * MM),
-                snap(scapula, lay.girdle(132.0, 33.0, -20.0), V3::new(0.0, 0.7, 0.7), 2.0 * MM),
-                snap(scapula, lay.girdle(108.0, 45.0, -30.0), V3::new(0.0, 0.7, 0.7), 2.0 * MM),
+                snap(
+                    scapula,
+                    lay.girdle(132.0, 33.0, -20.0),
+                    V3::new(0.0, 0.7, 0.7),
+                    2.0 * MM,
+                ),
+                snap(
+                    scapula,
+                    lay.girdle(108.0, 45.0, -30.0),
+                    V3::new(0.0, 0.7, 0.7),
+                    2.0 * MM,
+                ),
             ],
             vec![0.0, 0.35, 0.6, 0.8, 1.0],
         );
@@ -230,14 +318,25 @@ pub(crate) fn muscles(lay: &Layout, bones: &[Bone], envelope: &Sdf, density: f64
 }
 
 fn obstacles<'a>(bones: &'a [Bone], extra: &'a [Sdf]) -> Vec<Obstacle<'a>> {
-    let mut v: Vec<Obstacle> = bones.iter().map(|b| Obstacle { sdf: &b.sdf, bounds: b.sdf.bounds() }).collect();
+    let mut v: Vec<Obstacle> = bones
+        .iter()
+        .map(|b| Obstacle {
+            sdf: &b.sdf,
+            bounds: b.sdf.bounds(),
+        })
+        .collect();
     for e in extra {
-        v.push(Obstacle { sdf: e, bounds: e.bounds() });
+        v.push(Obstacle {
+            sdf: e,
+            bounds: e.bounds(),
+        });
     }
     v
 }
 
 /// The union of a muscle's spheres as a distance function (reach 12 mm).
 pub(crate) fn spheres_sdf(m: &Muscle) -> Sdf {
-    Sdf::Spheres { set: std::sync::Arc::new(SphereSet::new(m.spheres.clone(), 12.0 * MM)) }
+    Sdf::Spheres {
+        set: std::sync::Arc::new(SphereSet::new(m.spheres.clone(), 12.0 * MM)),
+    }
 }

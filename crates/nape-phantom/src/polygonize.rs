@@ -115,11 +115,18 @@ fn marching_tetrahedra(sdf: &Sdf, bounds: &Aabb, h: f64) -> TriMesh {
         ((size.z / h).ceil() as usize).max(2),
     ];
     let lat = Lattice { origin: lo, h, n };
-    let nb = [n[0].div_ceil(BLOCK), n[1].div_ceil(BLOCK), n[2].div_ceil(BLOCK)];
+    let nb = [
+        n[0].div_ceil(BLOCK),
+        n[1].div_ceil(BLOCK),
+        n[2].div_ceil(BLOCK),
+    ];
     let blocks: Vec<[usize; 3]> = (0..nb[0])
         .flat_map(|a| (0..nb[1]).flat_map(move |b| (0..nb[2]).map(move |c| [a, b, c])))
         .collect();
-    let outs: Vec<BlockOut> = blocks.par_iter().map(|b| march_block(sdf, &lat, *b)).collect();
+    let outs: Vec<BlockOut> = blocks
+        .par_iter()
+        .map(|b| march_block(sdf, &lat, *b))
+        .collect();
 
     let mut map: HashMap<(u64, u64), u32> = HashMap::new();
     let mut points: HashMap<(u64, u64), P3> = HashMap::new();
@@ -167,7 +174,11 @@ impl BlockValues<'_> {
         if self.fc[i].is_nan() {
             self.fc[i] = self.sdf.eval(&p);
         }
-        Vert { id: corner_id(gi, gj, gk, self.lat.n), p, f: self.fc[i] }
+        Vert {
+            id: corner_id(gi, gj, gk, self.lat.n),
+            p,
+            f: self.fc[i],
+        }
     }
     fn centre(&mut self, l: [usize; 3]) -> Vert {
         let (gi, gj, gk) = (self.o[0] + l[0], self.o[1] + l[1], self.o[2] + l[2]);
@@ -176,15 +187,26 @@ impl BlockValues<'_> {
         if self.fm[i].is_nan() {
             self.fm[i] = self.sdf.eval(&p);
         }
-        Vert { id: centre_id(gi, gj, gk, self.lat.n), p, f: self.fm[i] }
+        Vert {
+            id: centre_id(gi, gj, gk, self.lat.n),
+            p,
+            f: self.fm[i],
+        }
     }
 }
 
 fn march_block(sdf: &Sdf, lat: &Lattice, b: [usize; 3]) -> BlockOut {
-    let mut out = BlockOut { triangles: Vec::new(), points: Vec::new() };
+    let mut out = BlockOut {
+        triangles: Vec::new(),
+        points: Vec::new(),
+    };
     let n = lat.n;
     let o = [b[0] * BLOCK, b[1] * BLOCK, b[2] * BLOCK];
-    let nb = [BLOCK.min(n[0] - o[0]), BLOCK.min(n[1] - o[1]), BLOCK.min(n[2] - o[2])];
+    let nb = [
+        BLOCK.min(n[0] - o[0]),
+        BLOCK.min(n[1] - o[1]),
+        BLOCK.min(n[2] - o[2]),
+    ];
     // Skip blocks certainly free of the surface.
     let c = lat.origin
         + V3::new(
@@ -192,14 +214,22 @@ fn march_block(sdf: &Sdf, lat: &Lattice, b: [usize; 3]) -> BlockOut {
             o[1] as f64 + nb[1] as f64 * 0.5,
             o[2] as f64 + nb[2] as f64 * 0.5,
         ) * lat.h;
-    let radius =
-        0.5 * lat.h * (((nb[0] + 1).pow(2) + (nb[1] + 1).pow(2) + (nb[2] + 1).pow(2)) as f64).sqrt();
+    let radius = 0.5
+        * lat.h
+        * (((nb[0] + 1).pow(2) + (nb[1] + 1).pow(2) + (nb[2] + 1).pow(2)) as f64).sqrt();
     if sdf.eval(&c).abs() > LIPSCHITZ * radius + lat.h {
         return out;
     }
     let dim = [nb[0] + 1, nb[1] + 1, nb[2] + 1];
     let total = dim[0] * dim[1] * dim[2];
-    let mut vals = BlockValues { sdf, lat, o, dim, fc: vec![f64::NAN; total], fm: vec![f64::NAN; total] };
+    let mut vals = BlockValues {
+        sdf,
+        lat,
+        o,
+        dim,
+        fc: vec![f64::NAN; total],
+        fm: vec![f64::NAN; total],
+    };
     for i in 0..nb[0] {
         for j in 0..nb[1] {
             for k in 0..nb[2] {
@@ -245,7 +275,11 @@ struct Vert {
 
 fn edge_point(a: &Vert, b: &Vert, out: &mut BlockOut) -> (u64, u64) {
     // `a` inside (f < 0), `b` outside (f >= 0).
-    let key = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
+    let key = if a.id < b.id {
+        (a.id, b.id)
+    } else {
+        (b.id, a.id)
+    };
     let t = (a.f / (a.f - b.f)).clamp(0.02, 0.98);
     out.points.push((key, a.p + (b.p - a.p) * t));
     key
@@ -276,10 +310,18 @@ fn march_tet(mut v: [Vert; 4], out: &mut BlockOut) {
             };
             let [a, b, c, d] = perm.map(|i| v[i]);
             if count == 1 {
-                let t = [edge_point(&a, &b, out), edge_point(&a, &c, out), edge_point(&a, &d, out)];
+                let t = [
+                    edge_point(&a, &b, out),
+                    edge_point(&a, &c, out),
+                    edge_point(&a, &d, out),
+                ];
                 out.triangles.push(t);
             } else {
-                let t = [edge_point(&b, &a, out), edge_point(&d, &a, out), edge_point(&c, &a, out)];
+                let t = [
+                    edge_point(&b, &a, out),
+                    edge_point(&d, &a, out),
+                    edge_point(&c, &a, out),
+                ];
                 out.triangles.push(t);
             }
         }
@@ -330,11 +372,19 @@ impl Editable {
                 vf[v as usize].push(f as u32);
             }
         }
-        Editable { pos: m.positions.clone(), tris: m.triangles.clone(), alive: vec![true; m.triangles.len()], vf }
+        Editable {
+            pos: m.positions.clone(),
+            tris: m.triangles.clone(),
+            alive: vec![true; m.triangles.len()],
+            vf,
+        }
     }
 
     fn faces_of(&self, v: u32) -> impl Iterator<Item = u32> + '_ {
-        self.vf[v as usize].iter().copied().filter(|&f| self.alive[f as usize])
+        self.vf[v as usize]
+            .iter()
+            .copied()
+            .filter(|&f| self.alive[f as usize])
     }
 
     fn neighbours(&self, v: u32) -> SmallVec<[u32; 24]> {
@@ -368,7 +418,9 @@ impl Editable {
 
     /// Faces containing both `a` and `b`.
     fn edge_faces(&self, a: u32, b: u32) -> SmallVec<[u32; 4]> {
-        self.faces_of(a).filter(|&f| self.tris[f as usize].contains(&b)).collect()
+        self.faces_of(a)
+            .filter(|&f| self.tris[f as usize].contains(&b))
+            .collect()
     }
 
     /// Collapses `a` into `b` at position `p` if that keeps the mesh a valid manifold with no
@@ -380,11 +432,20 @@ impl Editable {
         }
         let opposite: SmallVec<[u32; 2]> = shared
             .iter()
-            .map(|&f| self.tris[f as usize].into_iter().find(|&w| w != a && w != b).unwrap_or(a))
+            .map(|&f| {
+                self.tris[f as usize]
+                    .into_iter()
+                    .find(|&w| w != a && w != b)
+                    .unwrap_or(a)
+            })
             .collect();
         let na = self.neighbours(a);
         let nb = self.neighbours(b);
-        let common: SmallVec<[u32; 4]> = na.iter().copied().filter(|w| nb.binary_search(w).is_ok()).collect();
+        let common: SmallVec<[u32; 4]> = na
+            .iter()
+            .copied()
+            .filter(|w| nb.binary_search(w).is_ok())
+            .collect();
         if common.len() != 2 || !opposite.iter().all(|o| common.contains(o)) {
             return false;
         }
@@ -525,7 +586,10 @@ impl Editable {
     fn move_checked(&mut self, v: u32, p: P3) -> bool {
         let old = self.pos[v as usize];
         let fs: SmallVec<[u32; 24]> = self.faces_of(v).collect();
-        let before: SmallVec<[V3; 24]> = fs.iter().map(|&f| self.normal(self.tris[f as usize])).collect();
+        let before: SmallVec<[V3; 24]> = fs
+            .iter()
+            .map(|&f| self.normal(self.tris[f as usize]))
+            .collect();
         self.pos[v as usize] = p;
         for (&f, n0) in fs.iter().zip(&before) {
             let n1 = self.normal(self.tris[f as usize]);
@@ -625,7 +689,10 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
         // Merged vertices sit on chords: put them back on the surface.
         merged.sort_unstable();
         merged.dedup();
-        let moved: Vec<P3> = merged.par_iter().map(|&v| newton(sdf, &ed.pos[v as usize], h)).collect();
+        let moved: Vec<P3> = merged
+            .par_iter()
+            .map(|&v| newton(sdf, &ed.pos[v as usize], h))
+            .collect();
         for (&v, p) in merged.iter().zip(moved) {
             ed.move_checked(v, p);
         }
@@ -639,10 +706,6 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
     }
     flip_pass(&mut ed);
     *mesh = ed.finish();
-    if std::env::var("PHANTOM_DEBUG").is_ok() {
-        let sm = nape_mesh::SurfaceMesh::from_triangles(mesh.positions.clone(), mesh.triangles.iter().copied(), "x");
-        eprintln!("DEBUG decimated: {} tris, selfx {}", mesh.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
-    }
     let adj = adjacency(mesh);
     for _ in 0..3 {
         let before = mesh.positions.clone();
@@ -661,21 +724,25 @@ fn improve(mesh: &mut TriMesh, sdf: &Sdf, h: f64, target: f64) {
         }
     }
     untangle(mesh, sdf, h, &adj);
-    if std::env::var("PHANTOM_DEBUG").is_ok() {
-        let sm = nape_mesh::SurfaceMesh::from_triangles(mesh.positions.clone(), mesh.triangles.iter().copied(), "x");
-        eprintln!("DEBUG projected: {} tris, selfx {}", mesh.triangles.len(), nape_mesh::clean::count_self_intersections(&sm));
-    }
 }
 
 /// Finds triangles facing against the distance gradient (folds) and relaxes their
 /// vertices to the centroid of their neighbours, then back onto the surface.
 fn untangle(mesh: &mut TriMesh, sdf: &Sdf, h: f64, adj: &[Vec<u32>]) {
+    let mut faces_of: Vec<Vec<u32>> = vec![Vec::new(); mesh.positions.len()];
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for &v in t {
+            faces_of[v as usize].push(f as u32);
+        }
+    }
+    // Only triangles with a vertex moved by the previous round can have turned bad.
+    let mut check: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
     for _ in 0..20 {
-        let bad: Vec<bool> = mesh
-            .triangles
+        let bad: Vec<u32> = check
             .par_iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            .copied()
+            .filter(|&f| {
+                let [a, b, c] = mesh.triangles[f as usize].map(|i| mesh.positions[i as usize]);
                 let n = (b - a).cross(&(c - a));
                 let m = P3::from((a.coords + b.coords + c.coords) / 3.0);
                 let e = h * 0.05;
@@ -688,12 +755,9 @@ fn untangle(mesh: &mut TriMesh, sdf: &Sdf, h: f64, adj: &[Vec<u32>]) {
                 n.dot(&g) <= 0.2 * n.norm() * g.norm()
             })
             .collect();
-        let mut verts: Vec<u32> = mesh
-            .triangles
+        let mut verts: Vec<u32> = bad
             .iter()
-            .zip(&bad)
-            .filter(|(_, b)| **b)
-            .flat_map(|(t, _)| *t)
+            .flat_map(|&f| mesh.triangles[f as usize])
             .collect();
         if verts.is_empty() {
             return;
@@ -708,10 +772,19 @@ fn untangle(mesh: &mut TriMesh, sdf: &Sdf, h: f64, adj: &[Vec<u32>]) {
                 if nb.is_empty() {
                     return pos[v as usize];
                 }
-                let c = nb.iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords) / nb.len() as f64;
+                let c = nb
+                    .iter()
+                    .fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
+                    / nb.len() as f64;
                 newton(sdf, &P3::from(c), h)
             })
             .collect();
+        check = verts
+            .iter()
+            .flat_map(|&v| faces_of[v as usize].iter().copied())
+            .collect();
+        check.sort_unstable();
+        check.dedup();
         for (&v, p) in verts.iter().zip(moved) {
             mesh.positions[v as usize] = p;
         }
@@ -757,7 +830,9 @@ fn smooth(mesh: &mut TriMesh, adj: &[Vec<u32>], sdf: Option<&Sdf>, h: f64) {
             if adj[v].is_empty() {
                 return p;
             }
-            let c = adj[v].iter().fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
+            let c = adj[v]
+                .iter()
+                .fold(V3::zeros(), |s, &w| s + pos[w as usize].coords)
                 / adj[v].len() as f64;
             let d = c - p.coords;
             let nv = normals[v];
@@ -874,7 +949,14 @@ mod tests {
             })
             .collect();
         let ring = Sdf::chain(&pts, &[0.3; 17], 0.0);
-        let m = polygonize(&ring, &ring.bounds(), &PolygonizeOptions { h: 0.08, edge: 0.12 });
+        let m = polygonize(
+            &ring,
+            &ring.bounds(),
+            &PolygonizeOptions {
+                h: 0.08,
+                edge: 0.12,
+            },
+        );
         let e = edge_counts(&m);
         assert!(e.values().all(|&c| c == (1, 1)));
         // Euler characteristic 0 for a torus.

@@ -45,17 +45,26 @@ impl Aabb {
     /// The box grown by `d` on every side.
     pub fn expand(&self, d: f64) -> Self {
         let v = V3::repeat(d);
-        Aabb { min: self.min - v, max: self.max + v }
+        Aabb {
+            min: self.min - v,
+            max: self.max + v,
+        }
     }
 
     /// The smallest box holding both.
     pub fn union(&self, o: &Aabb) -> Self {
-        Aabb { min: self.min.inf(&o.min), max: self.max.sup(&o.max) }
+        Aabb {
+            min: self.min.inf(&o.min),
+            max: self.max.sup(&o.max),
+        }
     }
 
     /// The overlap of both (may be empty).
     pub fn intersection(&self, o: &Aabb) -> Self {
-        Aabb { min: self.min.sup(&o.min), max: self.max.inf(&o.max) }
+        Aabb {
+            min: self.min.sup(&o.min),
+            max: self.max.inf(&o.max),
+        }
     }
 
     /// Euclidean distance from `p` to the box (0 inside).
@@ -91,39 +100,72 @@ pub(crate) enum Sdf {
     Ellipsoid { c: P3, axes: Matrix3<f64>, r: V3 },
     /// A cylinder with an elliptic cross section (semi-axes `rx`, `ry` along the first two
     /// rows of `axes`), half height `hz` along the third row, edges rounded by `round`.
-    EllipticCylinder { c: P3, axes: Matrix3<f64>, rx: f64, ry: f64, hz: f64, round: f64 },
+    EllipticCylinder {
+        c: P3,
+        axes: Matrix3<f64>,
+        rx: f64,
+        ry: f64,
+        hz: f64,
+        round: f64,
+    },
     /// A planar triangle thickened by `r` (a plate with rounded borders).
     Triangle { a: P3, b: P3, c: P3, r: f64 },
     /// The half-space `n · p <= d` (`n` unit).
     HalfSpace { n: V3, d: f64 },
     /// Smooth union of the children (blend radius `k`), with cached child bounds.
-    Union { k: f64, items: Vec<Sdf>, bounds: Vec<Aabb> },
+    Union {
+        k: f64,
+        items: Vec<Sdf>,
+        bounds: Vec<Aabb>,
+    },
     /// Smooth intersection.
     Intersect { k: f64, a: Box<Sdf>, b: Box<Sdf> },
     /// Smooth difference `a` minus `b` (`bb` caches the bounds of `b`).
-    Subtract { k: f64, a: Box<Sdf>, b: Box<Sdf>, bb: Aabb },
+    Subtract {
+        k: f64,
+        a: Box<Sdf>,
+        b: Box<Sdf>,
+        bb: Aabb,
+    },
     /// The shape dilated by `d` (eroded when negative).
     Offset { d: f64, a: Box<Sdf> },
     /// The shape mirrored through the plane x = 0.
     Mirror { a: Box<Sdf> },
     /// A union of spheres (distance capped at the set's reach).
-    Spheres { set: std::sync::Arc<crate::sweep::SphereSet> },
+    Spheres {
+        set: std::sync::Arc<crate::sweep::SphereSet>,
+    },
 }
 
 impl Sdf {
     /// A sphere.
     pub fn sphere(c: P3, r: f64) -> Sdf {
-        Sdf::Cone { a: c, b: c, ra: r, rb: r }
+        Sdf::Cone {
+            a: c,
+            b: c,
+            ra: r,
+            rb: r,
+        }
     }
 
     /// An axis-aligned ellipsoid.
     pub fn ellipsoid(c: P3, r: V3) -> Sdf {
-        Sdf::Ellipsoid { c, axes: Matrix3::identity(), r }
+        Sdf::Ellipsoid {
+            c,
+            axes: Matrix3::identity(),
+            r,
+        }
     }
 
     /// A planar quadrilateral `a b c d` thickened by `r` (two triangles, exact union).
     pub fn quad(a: P3, b: P3, c: P3, d: P3, r: f64) -> Sdf {
-        Sdf::union(0.0, vec![Sdf::Triangle { a, b, c, r }, Sdf::Triangle { a, b: c, c: d, r }])
+        Sdf::union(
+            0.0,
+            vec![
+                Sdf::Triangle { a, b, c, r },
+                Sdf::Triangle { a, b: c, c: d, r },
+            ],
+        )
     }
 
     /// A chain of round cones through `points` with radii `radii` (same length), blended
@@ -132,7 +174,12 @@ impl Sdf {
         let items = points
             .windows(2)
             .zip(radii.windows(2))
-            .map(|(p, r)| Sdf::Cone { a: p[0], b: p[1], ra: r[0], rb: r[1] })
+            .map(|(p, r)| Sdf::Cone {
+                a: p[0],
+                b: p[1],
+                ra: r[0],
+                rb: r[1],
+            })
             .collect();
         Sdf::union(k, items)
     }
@@ -146,17 +193,29 @@ impl Sdf {
     /// `self` minus `other`, blended with radius `k`.
     pub fn minus(self, other: Sdf, k: f64) -> Sdf {
         let bb = other.bounds();
-        Sdf::Subtract { k, a: Box::new(self), b: Box::new(other), bb }
+        Sdf::Subtract {
+            k,
+            a: Box::new(self),
+            b: Box::new(other),
+            bb,
+        }
     }
 
     /// `self` intersected with `other`, blended with radius `k`.
     pub fn intersect(self, other: Sdf, k: f64) -> Sdf {
-        Sdf::Intersect { k, a: Box::new(self), b: Box::new(other) }
+        Sdf::Intersect {
+            k,
+            a: Box::new(self),
+            b: Box::new(other),
+        }
     }
 
     /// `self` dilated by `d`.
     pub fn offset(self, d: f64) -> Sdf {
-        Sdf::Offset { d, a: Box::new(self) }
+        Sdf::Offset {
+            d,
+            a: Box::new(self),
+        }
     }
 
     /// A conservative bounding box of the region where the function is negative.
@@ -177,30 +236,47 @@ impl Sdf {
                     }
                     e[i] = s.sqrt();
                 }
-                Aabb { min: c - e, max: c + e }
+                Aabb {
+                    min: c - e,
+                    max: c + e,
+                }
             }
-            Sdf::EllipticCylinder { c, axes, rx, ry, hz, .. } => {
+            Sdf::EllipticCylinder {
+                c,
+                axes,
+                rx,
+                ry,
+                hz,
+                ..
+            } => {
                 let half = V3::new(*rx, *ry, *hz);
                 let mut e = V3::zeros();
                 for i in 0..3 {
                     e[i] = (0..3).map(|j| (axes[(j, i)] * half[j]).abs()).sum();
                 }
-                Aabb { min: c - e, max: c + e }
+                Aabb {
+                    min: c - e,
+                    max: c + e,
+                }
             }
             Sdf::Triangle { a, b, c, r } => Aabb::of_points([a, b, c]).expand(*r),
             Sdf::HalfSpace { .. } => Aabb {
                 min: P3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
                 max: P3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
             },
-            Sdf::Union { k, bounds, .. } => {
-                bounds.iter().fold(Aabb::empty(), |acc, b| acc.union(b)).expand(k * 0.25)
-            }
+            Sdf::Union { k, bounds, .. } => bounds
+                .iter()
+                .fold(Aabb::empty(), |acc, b| acc.union(b))
+                .expand(k * 0.25),
             Sdf::Intersect { a, b, .. } => a.bounds().intersection(&b.bounds()),
             Sdf::Subtract { a, .. } => a.bounds(),
             Sdf::Offset { d, a } => a.bounds().expand(d.max(0.0)),
             Sdf::Mirror { a } => {
                 let b = a.bounds();
-                Aabb { min: P3::new(-b.max.x, b.min.y, b.min.z), max: P3::new(-b.min.x, b.max.y, b.max.z) }
+                Aabb {
+                    min: P3::new(-b.max.x, b.min.y, b.min.z),
+                    max: P3::new(-b.min.x, b.max.y, b.max.z),
+                }
             }
             Sdf::Spheres { set } => set.bounds(),
         }
@@ -214,7 +290,14 @@ impl Sdf {
                 let q = axes * (p - c);
                 ellipsoid(&q, r)
             }
-            Sdf::EllipticCylinder { c, axes, rx, ry, hz, round } => {
+            Sdf::EllipticCylinder {
+                c,
+                axes,
+                rx,
+                ry,
+                hz,
+                round,
+            } => {
                 let q = axes * (p - c);
                 let rr = round.min(rx.min(*ry)).min(*hz) * 0.999;
                 let d2 = ellipse2(q.x, q.y, rx - rr, ry - rr);
@@ -227,8 +310,11 @@ impl Sdf {
             Sdf::HalfSpace { n, d } => n.dot(&p.coords) - d,
             Sdf::Union { k, items, bounds } => {
                 // Nearest boxes first, so that far items are culled.
-                let mut order: smallvec::SmallVec<[(f64, u32); 32]> =
-                    bounds.iter().enumerate().map(|(i, b)| (b.distance(p), i as u32)).collect();
+                let mut order: smallvec::SmallVec<[(f64, u32); 32]> = bounds
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| (b.distance(p), i as u32))
+                    .collect();
                 order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 let mut best = f64::INFINITY;
                 for (d, i) in order {
@@ -236,7 +322,11 @@ impl Sdf {
                         break;
                     }
                     let v = items[i as usize].eval(p);
-                    best = if best.is_finite() { smin(best, v, *k) } else { v };
+                    best = if best.is_finite() {
+                        smin(best, v, *k)
+                    } else {
+                        v
+                    };
                 }
                 best
             }
@@ -306,7 +396,11 @@ fn cone(p: &P3, a: &P3, b: &P3, ra: f64, rb: f64) -> f64 {
     let dr = (rb - ra) / l;
     if dr.abs() >= 1.0 {
         // One sphere contains the other.
-        return if ra > rb { (p - a).norm() - ra } else { (p - b).norm() - rb };
+        return if ra > rb {
+            (p - a).norm() - ra
+        } else {
+            (p - b).norm() - rb
+        };
     }
     let x = (s + dr * h / (1.0 - dr * dr).sqrt()).clamp(0.0, l);
     let q = a + u * x;
@@ -390,12 +484,22 @@ mod tests {
 
     #[test]
     fn cone_is_exact_for_capsules_and_spheres() {
-        let c = Sdf::Cone { a: P3::new(0.0, 0.0, 0.0), b: P3::new(1.0, 0.0, 0.0), ra: 0.25, rb: 0.25 };
+        let c = Sdf::Cone {
+            a: P3::new(0.0, 0.0, 0.0),
+            b: P3::new(1.0, 0.0, 0.0),
+            ra: 0.25,
+            rb: 0.25,
+        };
         assert!((c.eval(&P3::new(0.5, 1.0, 0.0)) - 0.75).abs() < 1e-12);
         assert!((c.eval(&P3::new(2.0, 0.0, 0.0)) - 0.75).abs() < 1e-12);
         assert!((c.eval(&P3::new(0.5, 0.0, 0.0)) + 0.25).abs() < 1e-12);
         // Tapered: the surface point on the big end is at distance 0.
-        let t = Sdf::Cone { a: P3::origin(), b: P3::new(1.0, 0.0, 0.0), ra: 0.5, rb: 0.1 };
+        let t = Sdf::Cone {
+            a: P3::origin(),
+            b: P3::new(1.0, 0.0, 0.0),
+            ra: 0.5,
+            rb: 0.1,
+        };
         assert!(t.eval(&P3::new(-0.5, 0.0, 0.0)).abs() < 1e-12);
         assert!(t.eval(&P3::new(1.1, 0.0, 0.0)).abs() < 1e-12);
     }
@@ -403,7 +507,11 @@ mod tests {
     #[test]
     fn ellipsoid_and_cylinder_vanish_on_their_surface() {
         let e = Sdf::ellipsoid(P3::origin(), V3::new(3.0, 2.0, 1.0));
-        for p in [P3::new(3.0, 0.0, 0.0), P3::new(0.0, -2.0, 0.0), P3::new(0.0, 0.0, 1.0)] {
+        for p in [
+            P3::new(3.0, 0.0, 0.0),
+            P3::new(0.0, -2.0, 0.0),
+            P3::new(0.0, 0.0, 1.0),
+        ] {
             assert!(e.eval(&p).abs() < 1e-12);
         }
         assert!((e.eval(&P3::new(0.0, 0.0, 2.0)) - 1.0).abs() < 1e-12);
@@ -438,9 +546,12 @@ mod tests {
         let u = Sdf::union(0.5, items.clone());
         for i in 0..100 {
             let p = P3::new(i as f64 * 0.3 - 1.0, 0.7, 0.1);
-            let plain = items.iter().map(|s| s.eval(&p)).fold(f64::INFINITY, |a, b| {
-                if a.is_finite() { smin(a, b, 0.5) } else { b }
-            });
+            let plain = items
+                .iter()
+                .map(|s| s.eval(&p))
+                .fold(f64::INFINITY, |a, b| {
+                    if a.is_finite() { smin(a, b, 0.5) } else { b }
+                });
             assert!((u.eval(&p) - plain).abs() < 1e-12);
         }
     }

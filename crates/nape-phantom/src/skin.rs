@@ -18,7 +18,8 @@ pub(crate) const MUSCLE_CLEARANCE: f64 = 6.0 * MM;
 pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     let h = &lay.head;
     let g = lay.var.neck_girth;
-    let head_axes = nalgebra::Matrix3::from_rows(&[h.ex.transpose(), h.ey.transpose(), h.ez.transpose()]);
+    let head_axes =
+        nalgebra::Matrix3::from_rows(&[h.ex.transpose(), h.ey.transpose(), h.ez.transpose()]);
     let ell = |c: (f64, f64, f64), r: (f64, f64, f64)| Sdf::Ellipsoid {
         c: h.p(c.0, c.1, c.2),
         axes: head_axes,
@@ -26,11 +27,14 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
     };
     let top = lay.landmarks.c1_top_z / MM + 20.0;
     let bottom = -35.0;
+    // The neck: with the clearances over the larynx, the strap muscles and the
+    // sternocleidomastoids it gives a mid-neck circumference of about 0.38 m (adult males:
+    // 0.36-0.40 m).
     let neck = Sdf::EllipticCylinder {
         c: mm(0.0, -3.0, 0.5 * (top + bottom)),
         axes: nalgebra::Matrix3::identity(),
-        rx: 55.0 * g * MM,
-        ry: 55.0 * g * MM,
+        rx: 54.0 * g * MM,
+        ry: 54.0 * g * MM,
         hz: 0.5 * (top - bottom) * MM,
         round: 30.0 * MM,
     };
@@ -57,8 +61,14 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
         ell((0.0, -19.5, 70.0), (82.0, 104.0, 91.0)),
         ell((0.0, -50.0, 22.0), (74.0, 42.0, 32.0)),
         ell((0.0, -78.0, 12.0), (64.0, 52.0, 46.0)),
+        // (The jaw's soft tissue ends above the hyoid, so the neck below is not padded.)
         ell((0.0, -62.0, -30.0), (58.0, 58.0, 30.0)),
-        Sdf::Cone { a: h.p(0.0, -122.0, 42.0), b: h.p(0.0, -140.0, 14.0), ra: h.l(8.0), rb: h.l(10.0) },
+        Sdf::Cone {
+            a: h.p(0.0, -122.0, 42.0),
+            b: h.p(0.0, -140.0, 14.0),
+            ra: h.l(8.0),
+            rb: h.l(10.0),
+        },
         ell((0.0, -118.0, -20.0), (26.0, 12.0, 14.0)),
         ell((0.0, 45.0, -10.0), (60.0, 40.0, 40.0)),
         neck,
@@ -84,17 +94,36 @@ pub(crate) fn envelope(lay: &Layout, face: &Sdf, mandible: &Sdf) -> Sdf {
 
 /// The full skin field: envelope, bone and muscle clearances, and the cut below.
 pub(crate) fn skin(lay: &Layout, envelope: &Sdf, bones: &[Sdf], muscles: &[Sdf]) -> Sdf {
-    let bone_terms: Vec<Sdf> = bones.iter().map(|b| b.clone().offset(BONE_CLEARANCE)).collect();
-    let muscle_terms: Vec<Sdf> = muscles.iter().map(|m| m.clone().offset(MUSCLE_CLEARANCE)).collect();
+    let bone_terms: Vec<Sdf> = bones
+        .iter()
+        .map(|b| b.clone().offset(BONE_CLEARANCE))
+        .collect();
+    let muscle_terms: Vec<Sdf> = muscles
+        .iter()
+        .map(|m| m.clone().offset(MUSCLE_CLEARANCE))
+        .collect();
     let all = Sdf::union(
         8.0 * MM,
-        vec![envelope.clone(), Sdf::union(0.0, bone_terms), Sdf::union(0.0, muscle_terms)],
+        vec![
+            envelope.clone(),
+            Sdf::union(0.0, bone_terms),
+            Sdf::union(0.0, muscle_terms),
+        ],
     );
-    all.intersect(Sdf::HalfSpace { n: -V3::z(), d: -lay.landmarks.bust_bottom_z }, 15.0 * MM)
+    all.intersect(
+        Sdf::HalfSpace {
+            n: -V3::z(),
+            d: -lay.landmarks.bust_bottom_z,
+        },
+        15.0 * MM,
+    )
 }
 
 /// Bounds for polygonizing the skin.
 pub(crate) fn skin_bounds(skin: &Sdf, lay: &Layout) -> Aabb {
     let b = skin.bounds();
-    Aabb { min: P3::new(b.min.x, b.min.y, lay.landmarks.bust_bottom_z - 0.01), max: b.max }
+    Aabb {
+        min: P3::new(b.min.x, b.min.y, lay.landmarks.bust_bottom_z - 0.01),
+        max: b.max,
+    }
 }

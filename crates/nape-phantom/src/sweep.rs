@@ -28,7 +28,10 @@ impl CrossCurve {
             s.push(last + (w[1] - w[0]).norm());
         }
         let total = s[s.len() - 1].max(1e-12);
-        CrossCurve { v: s.iter().map(|x| x / total).collect(), points }
+        CrossCurve {
+            v: s.iter().map(|x| x / total).collect(),
+            points,
+        }
     }
 
     /// A curve with explicit `v` knots.
@@ -47,7 +50,11 @@ impl CrossCurve {
             i += 1;
         }
         let (a, b) = (self.v[i], self.v[i + 1]);
-        let t = if b > a { ((v - a) / (b - a)).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if b > a {
+            ((v - a) / (b - a)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         self.points[i] + (self.points[i + 1] - self.points[i]) * t
     }
 }
@@ -111,7 +118,10 @@ fn catmull_rom(p: &[P3], t: &[f64], x: f64) -> P3 {
         if k < 0 {
             (p[0] + (p[0] - p[1]), t[0] - (t[1] - t[0]))
         } else if k as usize >= n {
-            (p[n - 1] + (p[n - 1] - p[n - 2]), t[n - 1] + (t[n - 1] - t[n - 2]))
+            (
+                p[n - 1] + (p[n - 1] - p[n - 2]),
+                t[n - 1] + (t[n - 1] - t[n - 2]),
+            )
         } else {
             (p[k as usize], t[k as usize])
         }
@@ -121,7 +131,11 @@ fn catmull_rom(p: &[P3], t: &[f64], x: f64) -> P3 {
     let (p2, t2) = get(i as isize + 1);
     let (p3, t3) = get(i as isize + 2);
     let lerp = |a: P3, b: P3, ta: f64, tb: f64| {
-        if (tb - ta).abs() < 1e-15 { a } else { a + (b - a) * ((x - ta) / (tb - ta)) }
+        if (tb - ta).abs() < 1e-15 {
+            a
+        } else {
+            a + (b - a) * ((x - ta) / (tb - ta))
+        }
     };
     let a1 = lerp(p0, p1, t0, t1);
     let a2 = lerp(p1, p2, t1, t2);
@@ -190,9 +204,9 @@ fn push(g: &mut Grid, w: &[f64], half: &[f64], spec: &MuscleSpec) {
         if w[i] <= 0.0 {
             continue;
         }
-        for j in 0..=FINE_V {
+        for (j, point) in g[i].iter_mut().enumerate() {
             let need = half[i] * lens(j as f64 / FINE_V as f64) + spec.clearance;
-            let mut p = g[i][j];
+            let mut p = *point;
             for _ in 0..4 {
                 let mut moved = false;
                 for ob in &spec.obstacles {
@@ -210,7 +224,7 @@ fn push(g: &mut Grid, w: &[f64], half: &[f64], spec: &MuscleSpec) {
                     break;
                 }
             }
-            g[i][j] = p;
+            *point = p;
         }
     }
 }
@@ -260,7 +274,9 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         let length = s[FINE_U];
         let a = (spec.free_ends[0] * length).max(1e-9);
         let b = (spec.free_ends[1] * length).max(1e-9);
-        s.iter().map(|&x| smoothstep(x / a) * smoothstep((length - x) / b)).collect()
+        s.iter()
+            .map(|&x| smoothstep(x / a) * smoothstep((length - x) / b))
+            .collect()
     };
     let s0 = fibre_lengths(&grid);
     let w = weights(&s0);
@@ -271,10 +287,9 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
             if w[i] <= 0.0 {
                 continue;
             }
-            for j in 0..=FINE_V {
-                let p = grid[i][j];
-                let q = layer.envelope.project(&p, -layer.depth, 1e-4, 6, 0.02);
-                grid[i][j] = p + (q - p) * w[i];
+            for p in grid[i].iter_mut() {
+                let q = layer.envelope.project(p, -layer.depth, 1e-4, 6, 0.02);
+                *p += (q - *p) * w[i];
             }
         }
         smooth_grid(&mut grid, &w, 20, 4);
@@ -300,7 +315,10 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     // Curvature over a stencil about one half-thickness wide (finer stencils only see the
     // noise of the pushes).
     let du_mean = length / FINE_U as f64;
-    let dv_mean = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).sum::<f64>()
+    let dv_mean = grid
+        .iter()
+        .map(|r| *width_of(r).last().unwrap_or(&0.0))
+        .sum::<f64>()
         / ((FINE_U + 1) * FINE_V) as f64;
     let ku = ((half_t / du_mean.max(1e-12)).ceil() as usize).clamp(1, FINE_U / 8);
     let kv = ((half_t / dv_mean.max(1e-12)).ceil() as usize).clamp(1, FINE_V / 8);
@@ -330,23 +348,29 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     for i in (0..FINE_U).rev() {
         env[i] = env[i].min(env[i + 1] + 0.25 * (s[i + 1] - s[i]));
     }
-    let half: Vec<f64> = (0..=FINE_U).map(|i| profile(s[i], length).min(env[i])).collect();
-    if std::env::var("PHANTOM_SWEEP").is_ok() {
-        let pr: Vec<String> = (0..=FINE_U).step_by(10).map(|i| format!("{:.1}/{:.1}", profile(s[i], length) * 1e3, env[i].min(1.0) * 1e3)).collect();
-        eprintln!("SWEEP length {:.1} mm: {}", length * 1e3, pr.join(" "));
-    }
+    let half: Vec<f64> = (0..=FINE_U)
+        .map(|i| profile(s[i], length).min(env[i]))
+        .collect();
     // Rings: uniform in arc length of the profile curve (mean fibre length, half).
     let cols = [0, FINE_V / 4, FINE_V / 2, 3 * FINE_V / 4, FINE_V];
     let mut prof = vec![0.0];
     for i in 1..=FINE_U {
-        let ds = cols.iter().map(|&j| (grid[i][j] - grid[i - 1][j]).norm()).sum::<f64>() / cols.len() as f64;
+        let ds = cols
+            .iter()
+            .map(|&j| (grid[i][j] - grid[i - 1][j]).norm())
+            .sum::<f64>()
+            / cols.len() as f64;
         let dh = half[i] - half[i - 1];
         let last = prof[i - 1];
         prof.push(last + (ds * ds + dh * dh).sqrt());
     }
     let prof_len = prof[FINE_U];
     let rings = ((prof_len / spec.edge).round() as usize).max(4);
-    let mean_w = grid.iter().map(|r| *width_of(r).last().unwrap_or(&0.0)).sum::<f64>() / (FINE_U + 1) as f64;
+    let mean_w = grid
+        .iter()
+        .map(|r| *width_of(r).last().unwrap_or(&0.0))
+        .sum::<f64>()
+        / (FINE_U + 1) as f64;
     let half_n = (((mean_w + half_t * 1.2) / spec.edge).round() as usize).max(3);
     let n_ring = 2 * half_n;
 
@@ -404,7 +428,11 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
             j += 1;
         }
         let d = mean_frac[j + 1] - mean_frac[j];
-        let t = if d > 0.0 { ((frac - mean_frac[j]) / d).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if d > 0.0 {
+            ((frac - mean_frac[j]) / d).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         j as f64 + t
     };
     let mut v_k: Vec<f64> = lens_frac.iter().map(|&(f, _)| v_of(f)).collect();
@@ -412,7 +440,8 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
     // spacing, so the columns stay in order), with the lens factor of its new width fraction.
     for &pin in &spec.pins {
         let fv = pin * FINE_V as f64;
-        let nearest = (0..=half_n).min_by(|&a, &b| (v_k[a] - fv).abs().total_cmp(&(v_k[b] - fv).abs()));
+        let nearest =
+            (0..=half_n).min_by(|&a, &b| (v_k[a] - fv).abs().total_cmp(&(v_k[b] - fv).abs()));
         if let Some(k) = nearest {
             v_k[k] = fv;
             let j = (fv.floor() as usize).min(FINE_V - 1);
@@ -425,9 +454,24 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
         let i = (fu.floor() as usize).min(FINE_U - 1);
         let j = (fv.floor() as usize).min(FINE_V - 1);
         let (tu, tv) = (fu - i as f64, fv - j as f64);
-        let bil = |a: V3, b: V3, c: V3, d: V3| a * ((1.0 - tu) * (1.0 - tv)) + b * (tu * (1.0 - tv)) + c * (tu * tv) + d * ((1.0 - tu) * tv);
-        let p = bil(grid[i][j].coords, grid[i + 1][j].coords, grid[i + 1][j + 1].coords, grid[i][j + 1].coords);
-        let n = bil(normal_at(&grid, i, j), normal_at(&grid, i + 1, j), normal_at(&grid, i + 1, j + 1), normal_at(&grid, i, j + 1));
+        let bil = |a: V3, b: V3, c: V3, d: V3| {
+            a * ((1.0 - tu) * (1.0 - tv))
+                + b * (tu * (1.0 - tv))
+                + c * (tu * tv)
+                + d * ((1.0 - tu) * tv)
+        };
+        let p = bil(
+            grid[i][j].coords,
+            grid[i + 1][j].coords,
+            grid[i + 1][j + 1].coords,
+            grid[i][j + 1].coords,
+        );
+        let n = bil(
+            normal_at(&grid, i, j),
+            normal_at(&grid, i + 1, j),
+            normal_at(&grid, i + 1, j + 1),
+            normal_at(&grid, i, j + 1),
+        );
         let l = n.norm();
         (P3::from(p), if l > 1e-15 { n / l } else { V3::z() })
     };
@@ -444,7 +488,11 @@ pub(crate) fn sweep(spec: &MuscleSpec) -> Muscle {
             } else {
                 0.0
             };
-            let h = if r == 0 || r == rings { 0.0 } else { half[i] + (half[i + 1] - half[i]) * t };
+            let h = if r == 0 || r == rings {
+                0.0
+            } else {
+                half[i] + (half[i + 1] - half[i]) * t
+            };
             (i as f64 + t, h)
         })
         .collect();
@@ -556,7 +604,12 @@ pub(crate) struct SphereSet {
 
 impl std::fmt::Debug for SphereSet {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SphereSet({} spheres, reach {})", self.spheres.len(), self.reach)
+        write!(
+            f,
+            "SphereSet({} spheres, reach {})",
+            self.spheres.len(),
+            self.reach
+        )
     }
 }
 
@@ -565,10 +618,17 @@ impl SphereSet {
     pub fn new(spheres: Vec<(P3, f64)>, reach: f64) -> SphereSet {
         let mut bounds = Aabb::empty();
         for (c, r) in &spheres {
-            bounds = bounds.union(&Aabb { min: c - V3::repeat(*r), max: c + V3::repeat(*r) });
+            bounds = bounds.union(&Aabb {
+                min: c - V3::repeat(*r),
+                max: c + V3::repeat(*r),
+            });
         }
         let grid = bounds.expand(reach);
-        let ext = if grid.is_empty() { V3::zeros() } else { grid.max - grid.min };
+        let ext = if grid.is_empty() {
+            V3::zeros()
+        } else {
+            grid.max - grid.min
+        };
         let mut cell = (reach * 0.5).max(1e-4);
         // Keep the grid below about four million cells.
         while (ext.x / cell + 1.0) * (ext.y / cell + 1.0) * (ext.z / cell + 1.0) > 4.0e6 {
@@ -585,7 +645,11 @@ impl SphereSet {
             let lo = c - V3::repeat(r + reach) - origin.coords;
             let hi = c + V3::repeat(r + reach) - origin.coords;
             let f = |x: f64, n: usize| ((x / cell).floor().max(0.0) as usize).min(n - 1);
-            [(f(lo.x, dims[0]), f(hi.x, dims[0])), (f(lo.y, dims[1]), f(hi.y, dims[1])), (f(lo.z, dims[2]), f(hi.z, dims[2]))]
+            [
+                (f(lo.x, dims[0]), f(hi.x, dims[0])),
+                (f(lo.y, dims[1]), f(hi.y, dims[1])),
+                (f(lo.z, dims[2]), f(hi.z, dims[2])),
+            ]
         };
         let mut count = vec![0u32; total + 1];
         for (c, r) in &spheres {
@@ -616,7 +680,16 @@ impl SphereSet {
                 }
             }
         }
-        SphereSet { origin, cell, dims, start, items, spheres, reach, bounds }
+        SphereSet {
+            origin,
+            cell,
+            dims,
+            start,
+            items,
+            spheres,
+            reach,
+            bounds,
+        }
     }
 
     /// Bounds of the union.
@@ -631,7 +704,11 @@ impl SphereSet {
             let i = (x / self.cell).floor();
             (i >= 0.0 && (i as usize) < n).then_some(i as usize)
         };
-        let (Some(i), Some(j), Some(k)) = (idx(q.x, self.dims[0]), idx(q.y, self.dims[1]), idx(q.z, self.dims[2])) else {
+        let (Some(i), Some(j), Some(k)) = (
+            idx(q.x, self.dims[0]),
+            idx(q.y, self.dims[1]),
+            idx(q.z, self.dims[2]),
+        ) else {
             return self.reach;
         };
         let c = (i * self.dims[1] + j) * self.dims[2] + k;

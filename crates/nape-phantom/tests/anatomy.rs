@@ -11,11 +11,17 @@ use nape_phantom::{Phantom, PhantomPart};
 const MM: f64 = 1e-3;
 
 fn rigid(p: &Phantom) -> Vec<&PhantomPart> {
-    p.parts.iter().filter(|x| x.role.kind() == RoleKind::Rigid).collect()
+    p.parts
+        .iter()
+        .filter(|x| x.role.kind() == RoleKind::Rigid)
+        .collect()
 }
 
 fn muscles(p: &Phantom) -> Vec<&PhantomPart> {
-    p.parts.iter().filter(|x| x.role.kind() == RoleKind::Muscle).collect()
+    p.parts
+        .iter()
+        .filter(|x| x.role.kind() == RoleKind::Muscle)
+        .collect()
 }
 
 fn overlap(a: &Solid, b: &Solid, margin: f64) -> bool {
@@ -55,7 +61,11 @@ fn triangles_are_reasonably_shaped() {
                 }
             }
             let n = m.face_count();
-            assert!(worst > 2.0, "{label} {}: minimum angle {worst:.2} degrees", part.stem);
+            assert!(
+                worst > 2.0,
+                "{label} {}: minimum angle {worst:.2} degrees",
+                part.stem
+            );
             assert!(
                 (small as f64) < 0.05 * n as f64,
                 "{label} {}: {small} of {n} triangles have an angle below 15 degrees",
@@ -81,7 +91,11 @@ fn bones_are_pairwise_disjoint() {
                         continue;
                     }
                     let (inside, d) = solids[j].query(p);
-                    assert!(!inside, "{label}: a vertex of {} is inside {}", bones[i].stem, bones[j].stem);
+                    assert!(
+                        !inside,
+                        "{label}: a vertex of {} is inside {}",
+                        bones[i].stem, bones[j].stem
+                    );
                     closest = closest.min(d);
                 }
                 assert!(
@@ -119,10 +133,25 @@ fn muscles_do_not_intersect_each_other() {
                 }
                 let mut both = ms[i].mesh.clone();
                 both.append(&ms[j].mesh);
-                assert_eq!(count_self_intersections(&both), 0, "{label}: {} and {} intersect", ms[i].stem, ms[j].stem);
+                assert_eq!(
+                    count_self_intersections(&both),
+                    0,
+                    "{label}: {} and {} intersect",
+                    ms[i].stem,
+                    ms[j].stem
+                );
                 for (a, b) in [(i, j), (j, i)] {
-                    let inside = ms[a].mesh.positions.iter().filter(|p| solids[b].query(p).0).count();
-                    assert_eq!(inside, 0, "{label}: {inside} vertices of {} inside {}", ms[a].stem, ms[b].stem);
+                    let inside = ms[a]
+                        .mesh
+                        .positions
+                        .iter()
+                        .filter(|p| solids[b].query(p).0)
+                        .count();
+                    assert_eq!(
+                        inside, 0,
+                        "{label}: {inside} vertices of {} inside {}",
+                        ms[a].stem, ms[b].stem
+                    );
                 }
             }
         }
@@ -152,9 +181,18 @@ fn muscles_enter_their_attachment_bones_a_little_and_no_other_bone() {
             for (k, b) in bones.iter().enumerate() {
                 let attached = m.attachments.iter().any(|a| a == &b.stem);
                 if attached {
-                    assert!(per_bone[k] > 0, "{label}: {} does not reach its attachment {}", m.stem, b.stem);
+                    assert!(
+                        per_bone[k] > 0,
+                        "{label}: {} does not reach its attachment {}",
+                        m.stem,
+                        b.stem
+                    );
                 } else {
-                    assert_eq!(per_bone[k], 0, "{label}: {} enters {}, which it does not attach to", m.stem, b.stem);
+                    assert_eq!(
+                        per_bone[k], 0,
+                        "{label}: {} enters {}, which it does not attach to",
+                        m.stem, b.stem
+                    );
                 }
             }
             let frac = inside_any as f64 / n as f64;
@@ -171,19 +209,30 @@ fn muscles_enter_their_attachment_bones_a_little_and_no_other_bone() {
 #[test]
 fn skin_encloses_every_part_with_at_least_three_millimetres() {
     for (label, ph) in clean_phantoms() {
-        let skin = ph.part("skin").unwrap_or_else(|| panic!("{label}: no skin"));
+        let skin = ph
+            .part("skin")
+            .unwrap_or_else(|| panic!("{label}: no skin"));
         let solid = Solid::new(&skin.mesh);
         let mut worst = (f64::INFINITY, String::new());
         for part in ph.parts.iter().filter(|p| p.role != Role::Skin) {
             for p in &part.mesh.positions {
                 let (inside, d) = solid.query(p);
-                assert!(inside, "{label}: a vertex of {} at {:?} is outside the skin", part.stem, p);
+                assert!(
+                    inside,
+                    "{label}: a vertex of {} at {:?} is outside the skin",
+                    part.stem, p
+                );
                 if d < worst.0 {
                     worst = (d, part.stem.clone());
                 }
             }
         }
-        assert!(worst.0 >= 3.0 * MM, "{label}: {} comes within {:.2} mm of the skin", worst.1, worst.0 / MM);
+        assert!(
+            worst.0 >= 3.0 * MM,
+            "{label}: {} comes within {:.2} mm of the skin",
+            worst.1,
+            worst.0 / MM
+        );
     }
 }
 
@@ -192,8 +241,17 @@ fn mid_neck_circumference_is_adult() {
     for (label, ph) in clean_phantoms() {
         let skin = ph.part("skin").unwrap_or_else(|| panic!("no skin"));
         let loops = plane_loops(&skin.mesh, ph.landmarks.mid_neck_z);
-        assert_eq!(loops.len(), 1, "{label}: the mid-neck plane cuts the skin in {} loops", loops.len());
-        assert!((0.34..=0.42).contains(&loops[0]), "{label}: circumference {:.3} m", loops[0]);
+        assert_eq!(
+            loops.len(),
+            1,
+            "{label}: the mid-neck plane cuts the skin in {} loops",
+            loops.len()
+        );
+        assert!(
+            (0.34..=0.42).contains(&loops[0]),
+            "{label}: circumference {:.3} m",
+            loops[0]
+        );
     }
 }
 
@@ -221,11 +279,21 @@ fn cervical_column_is_about_twelve_centimetres_with_disc_gaps() {
         let h = top - body_bottom;
         assert!((0.10..=0.14).contains(&h), "{label}: column {h:.4} m");
         let lm = ph.landmarks.c1_top_z - ph.landmarks.c7_bottom_z;
-        assert!((h - lm).abs() < 2.0 * MM, "{label}: landmarks say {lm:.4} m, meshes {h:.4} m");
+        assert!(
+            (h - lm).abs() < 2.0 * MM,
+            "{label}: landmarks say {lm:.4} m, meshes {h:.4} m"
+        );
         // Consecutive bodies are separated by a disc-height gap on the midline.
         for k in 1..9 {
-            let (upper, lower) = (ph.landmarks.vertebra_centres[k], ph.landmarks.vertebra_centres[k + 1]);
-            assert!(upper.z - lower.z > 15.0 * MM, "{label}: vertebrae {k} and {} too close", k + 1);
+            let (upper, lower) = (
+                ph.landmarks.vertebra_centres[k],
+                ph.landmarks.vertebra_centres[k + 1],
+            );
+            assert!(
+                upper.z - lower.z > 15.0 * MM,
+                "{label}: vertebrae {k} and {} too close",
+                k + 1
+            );
         }
     }
 }
@@ -239,10 +307,23 @@ fn larynx_sits_at_the_textbook_levels() {
             0.5 * (lo + hi)
         };
         // Centres: C1=0, C2=1, C3=2, C4=3, C5=4, C6=5.
-        assert!((mid("hyoid") - c(2)).abs() < 10.0 * MM, "{label}: hyoid at {:.3}, C3 at {:.3}", mid("hyoid"), c(2));
+        assert!(
+            (mid("hyoid") - c(2)).abs() < 10.0 * MM,
+            "{label}: hyoid at {:.3}, C3 at {:.3}",
+            mid("hyoid"),
+            c(2)
+        );
         let thyroid = mid("thyroid");
-        assert!(thyroid < c(3) + 5.0 * MM && thyroid > c(4) - 5.0 * MM, "{label}: thyroid at {thyroid:.3}");
-        assert!((mid("cricoid") - c(5)).abs() < 10.0 * MM, "{label}: cricoid at {:.3}, C6 at {:.3}", mid("cricoid"), c(5));
+        assert!(
+            thyroid < c(3) + 5.0 * MM && thyroid > c(4) - 5.0 * MM,
+            "{label}: thyroid at {thyroid:.3}"
+        );
+        assert!(
+            (mid("cricoid") - c(5)).abs() < 10.0 * MM,
+            "{label}: cricoid at {:.3}, C6 at {:.3}",
+            mid("cricoid"),
+            c(5)
+        );
     }
 }
 
@@ -255,7 +336,12 @@ fn strap_muscles_are_at_least_five_millimetres_thick() {
         for m in muscles(ph) {
             let q = assess(&m.mesh);
             let mean = 2.0 * q.volume_m3 / q.area_m2;
-            assert!(mean > 3.0 * MM, "{label}: {} mean thickness {:.2} mm", m.stem, mean / MM);
+            assert!(
+                mean > 3.0 * MM,
+                "{label}: {} mean thickness {:.2} mm",
+                m.stem,
+                mean / MM
+            );
         }
     }
 }
@@ -264,7 +350,9 @@ fn strap_muscles_are_at_least_five_millimetres_thick() {
 fn left_and_right_parts_mirror_each_other() {
     let ph = common::canonical();
     for m in muscles(ph).into_iter().filter(|m| m.side == Side::Left) {
-        let right = ph.part(&m.stem.replace("-left", "-right")).unwrap_or_else(|| panic!("no mirror of {}", m.stem));
+        let right = ph
+            .part(&m.stem.replace("-left", "-right"))
+            .unwrap_or_else(|| panic!("no mirror of {}", m.stem));
         assert_eq!(right.side, Side::Right);
         assert_eq!(m.mesh.vertex_count(), right.mesh.vertex_count());
         for (a, b) in m.mesh.positions.iter().zip(&right.mesh.positions) {
@@ -283,16 +371,26 @@ fn manifest_lists_every_part_with_its_role() {
         if role == Role::IntervertebralDisc {
             continue;
         }
-        assert!(man.with_role(role).next().is_some(), "no mesh with role {role}");
+        assert!(
+            man.with_role(role).next().is_some(),
+            "no mesh with role {role}"
+        );
     }
     assert!(man.with_role(Role::Skull).count() >= 2);
     assert!(man.with_role(Role::Base).count() >= 8);
     // It survives a TOML round trip and validation.
-    let again = nape_manifest::Manifest::parse(&man.to_toml(), std::path::Path::new("manifest.toml"))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let again =
+        nape_manifest::Manifest::parse(&man.to_toml(), std::path::Path::new("manifest.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(again, man);
     // Bodies: skull and base are single bodies; muscles come in pairs.
     let bodies = man.bodies();
     assert_eq!(bodies.iter().filter(|b| b.role == Role::Base).count(), 1);
-    assert_eq!(bodies.iter().filter(|b| b.role == Role::Sternocleidomastoid).count(), 2);
+    assert_eq!(
+        bodies
+            .iter()
+            .filter(|b| b.role == Role::Sternocleidomastoid)
+            .count(),
+        2
+    );
 }

@@ -31,7 +31,11 @@ fn repair(m: &SurfaceMesh) -> SurfaceMesh {
     let edges = EdgeMap::new(&w);
     let comps = face_components(&w, &edges);
     let groups = comps.faces();
-    let largest = groups.iter().max_by_key(|g| g.len()).cloned().unwrap_or_default();
+    let largest = groups
+        .iter()
+        .max_by_key(|g| g.len())
+        .cloned()
+        .unwrap_or_default();
     let keep: HashSet<u32> = largest.into_iter().collect();
     w.retain_faces(|i| keep.contains(&(i as u32)));
     w.remove_unused_vertices();
@@ -51,35 +55,69 @@ fn dirty_phantom_has_every_kind_of_dirt() {
         let q = assess(&p.mesh);
         let d = &p.dirt;
         if d.seam_vertices > 0 {
-            assert!(q.boundary_edges > 0, "{}: a seam must leave the mesh open", p.stem);
+            assert!(
+                q.boundary_edges > 0,
+                "{}: a seam must leave the mesh open",
+                p.stem
+            );
             seams += 1;
         }
         if d.stray_fragments + d.inner_shells > 0 {
-            assert!(q.components > 1, "{}: fragments must be separate components", p.stem);
+            assert!(
+                q.components > 1,
+                "{}: fragments must be separate components",
+                p.stem
+            );
             fragments += d.stray_fragments;
             shells += d.inner_shells;
         }
         if d.fins > 0 {
-            assert!(q.non_manifold_edges >= d.fins, "{}: {} fins, {} non-manifold edges", p.stem, d.fins, q.non_manifold_edges);
+            assert!(
+                q.non_manifold_edges >= d.fins,
+                "{}: {} fins, {} non-manifold edges",
+                p.stem,
+                d.fins,
+                q.non_manifold_edges
+            );
             non_manifold += d.fins;
         }
         if d.degenerate_faces > 0 {
-            assert!(q.degenerate_faces > 0, "{}: degenerate faces not detected", p.stem);
+            assert!(
+                q.degenerate_faces > 0,
+                "{}: degenerate faces not detected",
+                p.stem
+            );
             degenerate += d.degenerate_faces;
         }
         let mut keys = HashSet::new();
-        let dup = p.mesh.faces.iter().filter(|f| {
-            let mut k = f.to_vec();
-            k.sort_unstable();
-            !keys.insert(k)
-        }).count();
+        let dup = p
+            .mesh
+            .faces
+            .iter()
+            .filter(|f| {
+                let mut k = f.to_vec();
+                k.sort_unstable();
+                !keys.insert(k)
+            })
+            .count();
         assert_eq!(dup, d.duplicate_faces, "{}", p.stem);
         duplicates += dup;
         if *d == nape_phantom::DirtReport::default() {
-            assert!(q.is_watertight_solid() && q.components == 1, "{} should be clean: {q:?}", p.stem);
+            assert!(
+                q.is_watertight_solid() && q.components == 1,
+                "{} should be clean: {q:?}",
+                p.stem
+            );
         }
     }
-    assert!(seams >= 2 && fragments >= 5 && shells >= 2 && non_manifold >= 4 && duplicates >= 3 && degenerate >= 4);
+    assert!(
+        seams >= 2
+            && fragments >= 5
+            && shells >= 2
+            && non_manifold >= 4
+            && duplicates >= 3
+            && degenerate >= 4
+    );
     // An inner shell is inverted: its own volume is negative.
     let c4 = ph.part("c4").unwrap_or_else(|| panic!("no c4"));
     let edges = EdgeMap::new(&c4.mesh);
@@ -92,13 +130,28 @@ fn dirty_phantom_has_every_kind_of_dirt() {
 fn dirt_is_repairable_back_to_the_clean_part() {
     let dirty = common::dirty();
     let clean = common::canonical();
-    for p in dirty.parts.iter().filter(|p| p.dirt != nape_phantom::DirtReport::default()) {
+    for p in dirty
+        .parts
+        .iter()
+        .filter(|p| p.dirt != nape_phantom::DirtReport::default())
+    {
         let fixed = repair(&p.mesh);
         let q = assess(&fixed);
         assert!(q.is_watertight_solid(), "{}: {q:?}", p.stem);
-        let reference = clean.part(&p.stem).unwrap_or_else(|| panic!("no clean {}", p.stem));
-        assert_eq!(fixed.face_count(), reference.mesh.face_count(), "{}", p.stem);
+        let reference = clean
+            .part(&p.stem)
+            .unwrap_or_else(|| panic!("no clean {}", p.stem));
+        assert_eq!(
+            fixed.face_count(),
+            reference.mesh.face_count(),
+            "{}",
+            p.stem
+        );
         let (a, b) = (fixed.signed_volume(), reference.mesh.signed_volume());
-        assert!((a - b).abs() < 1e-9 * b.abs().max(1e-12) + 1e-15, "{}: {a} vs {b}", p.stem);
+        assert!(
+            (a - b).abs() < 1e-9 * b.abs().max(1e-12) + 1e-15,
+            "{}: {a} vs {b}",
+            p.stem
+        );
     }
 }

@@ -12,7 +12,11 @@ use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{TriMesh, TriMeshFlags};
 
 fn make(resolution: u32, seed: u64, dirty: bool) -> Phantom {
-    match generate(&PhantomOptions { resolution, seed, dirty }) {
+    match generate(&PhantomOptions {
+        resolution,
+        seed,
+        dirty,
+    }) {
         Ok(p) => p,
         Err(e) => panic!("generation failed: {e}"),
     }
@@ -44,7 +48,11 @@ pub fn dirty() -> &'static Phantom {
 
 /// Every phantom the geometric invariants are checked on.
 pub fn clean_phantoms() -> [(&'static str, &'static Phantom); 3] {
-    [("canonical r1", canonical()), ("seed 11 r1", varied()), ("default r2", default_res())]
+    [
+        ("canonical r1", canonical()),
+        ("seed 11 r1", varied()),
+        ("default r2", default_res()),
+    ]
 }
 
 /// A point-in-mesh and distance oracle over a closed, outward-oriented triangle mesh.
@@ -56,7 +64,11 @@ pub struct Solid {
 
 impl Solid {
     pub fn new(m: &SurfaceMesh) -> Solid {
-        let verts: Vec<Vector> = m.positions.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+        let verts: Vec<Vector> = m
+            .positions
+            .iter()
+            .map(|p| Vector::new(p.x, p.y, p.z))
+            .collect();
         let idx: Vec<[u32; 3]> = m.triangles().map(|(t, _)| t).collect();
         let mesh = match TriMesh::with_flags(verts, idx, TriMeshFlags::ORIENTED) {
             Ok(t) => t,
@@ -117,7 +129,9 @@ pub fn plane_loops(m: &SurfaceMesh, z0: f64) -> Vec<f64> {
         seen.insert(start, true);
         loop {
             let nbs = &next[&cur];
-            let Some(&nxt) = nbs.iter().find(|&&n| n != prev || nbs.len() == 1) else { break };
+            let Some(&nxt) = nbs.iter().find(|&&n| n != prev || nbs.len() == 1) else {
+                break;
+            };
             len += (point(nxt.0, nxt.1) - point(cur.0, cur.1)).norm();
             if nxt == start {
                 break;
@@ -136,7 +150,10 @@ pub fn plane_loops(m: &SurfaceMesh, z0: f64) -> Vec<f64> {
 /// Welds vertices with bit-identical positions.
 pub fn weld_exact(m: &SurfaceMesh) -> SurfaceMesh {
     let mut map: HashMap<[u64; 3], u32> = HashMap::new();
-    let mut out = SurfaceMesh { groups: m.groups.clone(), ..SurfaceMesh::default() };
+    let mut out = SurfaceMesh {
+        groups: m.groups.clone(),
+        ..SurfaceMesh::default()
+    };
     let mut remap = Vec::with_capacity(m.positions.len());
     for p in &m.positions {
         let k = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
