@@ -352,22 +352,24 @@ fn face_raw(f: &Frame) -> Sdf {
             4.0,
         )
     }));
-    // Frontal processes of the maxillae and the nasal bones, joined to the maxilla.
+    // Frontal processes of the maxillae and the nasal bones, joined to the maxilla. They
+    // stand a few millimetres in front of the braincase: grazing it, its carve would leave
+    // knife edges along them.
     items.extend(pair(|s| {
         cone(
             f,
-            (s * 16.0, -104.0, 22.0),
+            (s * 16.0, -107.0, 22.0),
             5.0,
-            (s * 7.0, -112.0, 46.0),
+            (s * 8.0, -120.0, 44.0),
             4.0,
         )
     }));
     items.push(chain(
         f,
         &[
-            (0.0, -106.0, 20.0),
-            (0.0, -122.0, 28.0),
-            (0.0, -116.0, 46.0),
+            (0.0, -107.0, 20.0),
+            (0.0, -124.0, 28.0),
+            (0.0, -122.0, 44.0),
         ],
         5.5,
         3.0,
