@@ -83,6 +83,36 @@ impl SurfaceMesh {
         Self::default()
     }
 
+    /// The axis-aligned box `[lo, hi]` as six outward quads on eight shared vertices, in one
+    /// group. Vertex `i` takes `hi` on axis `k` where bit `k` of `i` is set.
+    pub fn cuboid(lo: Point, hi: Point, group: &str) -> SurfaceMesh {
+        let positions = (0..8)
+            .map(|i| {
+                Point::new(
+                    if i & 1 == 0 { lo.x } else { hi.x },
+                    if i & 2 == 0 { lo.y } else { hi.y },
+                    if i & 4 == 0 { lo.z } else { hi.z },
+                )
+            })
+            .collect();
+        let mut m = SurfaceMesh {
+            positions,
+            ..Default::default()
+        };
+        let g = m.group_index(group);
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
+            m.push_face(&q, g);
+        }
+        m
+    }
+
     /// A single-group mesh from positions and triangles.
     pub fn from_triangles(
         positions: Vec<Point>,
@@ -346,25 +376,7 @@ mod tests {
     use super::*;
 
     fn cube() -> SurfaceMesh {
-        let positions = (0..8)
-            .map(|i| Point::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect();
-        let mut m = SurfaceMesh {
-            positions,
-            ..Default::default()
-        };
-        let g = m.group_index("cube");
-        for q in [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ] {
-            m.push_face(&q, g);
-        }
-        m
+        SurfaceMesh::cuboid(Point::origin(), Point::new(1.0, 1.0, 1.0), "cube")
     }
 
     #[test]

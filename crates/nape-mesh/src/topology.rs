@@ -605,25 +605,7 @@ mod tests {
     use crate::mesh::Point;
 
     fn cube() -> SurfaceMesh {
-        let positions = (0..8)
-            .map(|i| Point::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect();
-        let mut m = SurfaceMesh {
-            positions,
-            ..Default::default()
-        };
-        let g = m.group_index("cube");
-        for q in [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ] {
-            m.push_face(&q, g);
-        }
-        m
+        SurfaceMesh::cuboid(Point::origin(), Point::new(1.0, 1.0, 1.0), "cube")
     }
 
     #[test]

@@ -14,26 +14,7 @@ use crate::error::VolumeError;
 pub fn check_solid_surface(surface: &SurfaceMesh) -> Result<MeshQuality, VolumeError> {
     surface.check()?;
     let q = assess(surface);
-    if !q.closed {
-        return Err(VolumeError::OpenSurface {
-            edges: q.boundary_edges,
-            loops: q.boundary_loops,
-        });
-    }
-    if !q.manifold {
-        return Err(VolumeError::NonManifold {
-            edges: q.non_manifold_edges,
-            vertices: q.non_manifold_vertices,
-        });
-    }
-    if !q.consistently_oriented {
-        return Err(VolumeError::InconsistentOrientation);
-    }
-    if !q.oriented_outward || q.volume_m3 <= 0.0 {
-        return Err(VolumeError::Inverted {
-            volume_m3: q.volume_m3,
-        });
-    }
+    closed_and_outward(&q, q.manifold)?;
     if q.degenerate_faces > 0 {
         return Err(VolumeError::Degenerate(q.degenerate_faces));
     }
@@ -48,6 +29,32 @@ pub fn check_solid_surface(surface: &SurfaceMesh) -> Result<MeshQuality, VolumeE
         });
     }
     Ok(q)
+}
+
+/// The checks both meshers share, in order: closed, `manifold` (as the caller defines it),
+/// consistently oriented, outward with a positive volume.
+fn closed_and_outward(q: &MeshQuality, manifold: bool) -> Result<(), VolumeError> {
+    if !q.closed {
+        return Err(VolumeError::OpenSurface {
+            edges: q.boundary_edges,
+            loops: q.boundary_loops,
+        });
+    }
+    if !manifold {
+        return Err(VolumeError::NonManifold {
+            edges: q.non_manifold_edges,
+            vertices: q.non_manifold_vertices,
+        });
+    }
+    if !q.consistently_oriented {
+        return Err(VolumeError::InconsistentOrientation);
+    }
+    if !q.oriented_outward || q.volume_m3 <= 0.0 {
+        return Err(VolumeError::Inverted {
+            volume_m3: q.volume_m3,
+        });
+    }
+    Ok(())
 }
 
 /// What [`check_extrudable_surface`] found: the assessment and the faces the extrusion must
@@ -70,26 +77,7 @@ pub fn check_extrudable_surface(surface: &SurfaceMesh) -> Result<ExtrudableSurfa
     };
     surface.check()?;
     let q = assess(surface);
-    if !q.closed {
-        return Err(VolumeError::OpenSurface {
-            edges: q.boundary_edges,
-            loops: q.boundary_loops,
-        });
-    }
-    if q.non_manifold_edges > 0 {
-        return Err(VolumeError::NonManifold {
-            edges: q.non_manifold_edges,
-            vertices: q.non_manifold_vertices,
-        });
-    }
-    if !q.consistently_oriented {
-        return Err(VolumeError::InconsistentOrientation);
-    }
-    if !q.oriented_outward || q.volume_m3 <= 0.0 {
-        return Err(VolumeError::Inverted {
-            volume_m3: q.volume_m3,
-        });
-    }
+    closed_and_outward(&q, q.non_manifold_edges == 0)?;
     let mut excluded = vec![false; surface.face_count()];
     if q.self_intersections > 0 {
         for (a, b) in nape_mesh::clean::self_intersecting_faces(surface) {

@@ -251,28 +251,7 @@ mod tests {
     }
 
     fn cube() -> Plc {
-        let points: Vec<[f64; 3]> = (0..8)
-            .map(|i| {
-                [
-                    f64::from(i & 1),
-                    f64::from((i >> 1) & 1),
-                    f64::from((i >> 2) & 1),
-                ]
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let tris: Vec<[u32; 3]> = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        Plc::from_triangles(points, &tris)
+        crate::tests::cube(1.0)
     }
 
     #[test]

@@ -12,31 +12,7 @@ pub fn cube() -> SurfaceMesh {
 
 /// An axis-aligned box as six outward quads.
 pub fn box_mesh(lo: Point, hi: Point) -> SurfaceMesh {
-    let positions = (0..8)
-        .map(|i| {
-            Point::new(
-                if i & 1 == 0 { lo.x } else { hi.x },
-                if i & 2 == 0 { lo.y } else { hi.y },
-                if i & 4 == 0 { lo.z } else { hi.z },
-            )
-        })
-        .collect();
-    let mut m = SurfaceMesh {
-        positions,
-        ..Default::default()
-    };
-    let g = m.group_index("box");
-    for q in [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ] {
-        m.push_face(&q, g);
-    }
-    m
+    SurfaceMesh::cuboid(lo, hi, "box")
 }
 
 /// The unit cube with every face owning its own four vertices (24 vertices): the duplicated
