@@ -578,9 +578,11 @@ fn scapula_raw(lay: &Layout) -> Sdf {
         g(136.0, 18.0, -22.0),
         3.5 * MM,
     );
+    // The coracoid rises from the neck of the glenoid: its base overlaps the glenoid rather
+    // than running 2 mm beside it (a crevice the coarsest lattice cannot resolve).
     let coracoid = Sdf::chain(
         &[
-            g(124.0, 22.0, -43.0),
+            g(127.0, 21.0, -43.0),
             g(124.0, 5.0, -33.0),
             g(128.0, -18.0, -33.0),
         ],
