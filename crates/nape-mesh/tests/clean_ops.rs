@@ -483,6 +483,52 @@ fn self_intersections_are_counted() {
 }
 
 #[test]
+fn nearly_flat_neighbours_are_not_intersections() {
+    // A finely triangulated flat box lid far from the origin (as anatomy in metres is), with
+    // its vertices off the plane by rounding-sized amounts: neighbours are nearly coplanar
+    // and must not be reported by rounding.
+    let (n, h) = (40usize, 1e-3);
+    let mut positions = Vec::new();
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    for i in 0..=n {
+        for j in 0..=n {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let noise = (state % 8) as f64 * 2.3e-16;
+            positions.push(Point::new(
+                0.05 + i as f64 * h,
+                -0.1 + j as f64 * h,
+                1.4 + noise,
+            ));
+        }
+    }
+    let id = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            tris.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            tris.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let lid = SurfaceMesh::from_triangles(positions, tris, "lid");
+    assert_eq!(count_self_intersections(&lid), 0);
+    // A triangle piercing the lid is still found, however thin the crossing.
+    let mut pierced = lid.clone();
+    let c = Point::new(0.05 + 20.5 * h, -0.1 + 20.5 * h, 1.4);
+    pierced.append(&SurfaceMesh::from_triangles(
+        vec![
+            c + Vector::new(-0.2 * h, 0.0, -1e-9),
+            c + Vector::new(0.2 * h, 0.0, -1e-9),
+            c + Vector::new(0.0, 0.0, 1e-9),
+        ],
+        [[0, 1, 2]],
+        "pin",
+    ));
+    assert!(count_self_intersections(&pierced) > 0);
+}
+
+#[test]
 fn clean_repairs_a_dirty_cube() {
     // Seams, a flipped face, a duplicate, a fragment and an inverted inner shell.
     let mut m = cube_with_seams();

@@ -5,10 +5,7 @@ use parry3d_f64::math::Vector as PVector;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use rayon::prelude::*;
 
-use crate::mesh::{Point, SurfaceMesh, Vector};
-
-/// Relative tolerance under which an orientation determinant counts as zero (coplanar).
-const ORIENT_EPS: f64 = 1e-12;
+use crate::mesh::{Point, SurfaceMesh};
 
 /// Number of intersecting triangle pairs of `mesh` that are not adjacent.
 ///
@@ -18,8 +15,9 @@ const ORIENT_EPS: f64 = 1e-12;
 /// are not detected (they need an exactly coplanar configuration, rare in scanned data).
 /// Degenerate triangles (repeated vertex or zero area) are skipped.
 ///
-/// Broad phase: parry's AABB BVH; narrow phase: segment–triangle orientation tests in f64
-/// with a relative coplanarity tolerance. Parallel over triangles with rayon.
+/// Broad phase: parry's AABB BVH; narrow phase: segment–triangle orientation tests with
+/// exact predicates (`robust`), so that nearly coplanar neighbours, common on flat parts of
+/// a surface, are never reported by rounding. Parallel over triangles with rayon.
 pub fn count_self_intersections(mesh: &SurfaceMesh) -> usize {
     intersecting_pairs(mesh).len()
 }
@@ -93,7 +91,7 @@ fn intersecting_pairs(mesh: &SurfaceMesh) -> Vec<(u32, u32)> {
 
 /// Whether two triangles (vertex indices and positions) intersect, excluding shared
 /// vertices and edges (see [`count_self_intersections`]).
-fn triangles_intersect(t1: [u32; 3], q1: &[Point; 3], t2: [u32; 3], q2: &[Point; 3]) -> bool {
+fn triangles_intersect(t1: [u32; 3], p1: &[Point; 3], t2: [u32; 3], p2: &[Point; 3]) -> bool {
     let mut shared = 0;
     let (mut si, mut sj) = (0, 0);
     for (i, a) in t1.iter().enumerate() {
@@ -107,11 +105,8 @@ fn triangles_intersect(t1: [u32; 3], q1: &[Point; 3], t2: [u32; 3], q2: &[Point;
     if shared > 1 {
         return false;
     }
-    let o = q1[0];
-    let p1 = q1.map(|p| p - o);
-    let p2 = q2.map(|p| p - o);
     // Early out: one triangle strictly on one side of the other's plane.
-    if strictly_one_side(&p1, &p2) || strictly_one_side(&p2, &p1) {
+    if strictly_one_side(p1, p2) || strictly_one_side(p2, p1) {
         return false;
     }
     if shared == 0 {
@@ -125,45 +120,34 @@ fn triangles_intersect(t1: [u32; 3], q1: &[Point; 3], t2: [u32; 3], q2: &[Point;
     }
 }
 
-/// Whether every corner of `q` is strictly (beyond the tolerance) on the same side of the
-/// plane of `t`. Shared corners lie on the plane, so this never holds for them.
-fn strictly_one_side(t: &[Vector; 3], q: &[Vector; 3]) -> bool {
-    let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
-    let n2 = n.norm_squared();
-    let mut pos = 0;
-    let mut neg = 0;
-    for p in q {
-        let w = p - t[0];
-        let d = n.dot(&w);
-        if d * d <= ORIENT_EPS * ORIENT_EPS * n2 * w.norm_squared() {
-            return false;
-        }
-        if d > 0.0 {
-            pos += 1;
-        } else {
-            neg += 1;
-        }
-    }
-    pos == 3 || neg == 3
+/// Whether every corner of `q` is strictly on the same side of the plane of `t`. Shared
+/// corners lie on the plane, so this never holds for them.
+fn strictly_one_side(t: &[Point; 3], q: &[Point; 3]) -> bool {
+    let s = q.map(|p| orient(t[0], t[1], t[2], p));
+    s.iter().all(|&x| x > 0) || s.iter().all(|&x| x < 0)
 }
 
-/// Sign of the orientation of `d` relative to the plane through `a`, `b`, `c`, with a
-/// relative tolerance: 0 for (nearly) coplanar.
-fn orient(a: Vector, b: Vector, c: Vector, d: Vector) -> i8 {
-    let (u, v, w) = (b - a, c - a, d - a);
-    let det = u.cross(&v).dot(&w);
-    let scale2 = u.norm_squared() * v.norm_squared() * w.norm_squared();
-    if det * det <= ORIENT_EPS * ORIENT_EPS * scale2 {
-        0
-    } else if det > 0.0 {
+/// The exact sign of the orientation of `d` relative to the plane through `a`, `b`, `c`
+/// (Shewchuk's adaptive-precision predicate): 0 only when the four points are exactly
+/// coplanar.
+fn orient(a: Point, b: Point, c: Point, d: Point) -> i8 {
+    let coord = |p: Point| robust::Coord3D {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    };
+    let det = robust::orient3d(coord(a), coord(b), coord(c), coord(d));
+    if det > 0.0 {
         1
-    } else {
+    } else if det < 0.0 {
         -1
+    } else {
+        0
     }
 }
 
 /// Whether segment `p`–`q` meets triangle `t` (touching counts, coplanar does not).
-fn segment_hits_triangle(p: Vector, q: Vector, t: [Vector; 3]) -> bool {
+fn segment_hits_triangle(p: Point, q: Point, t: &[Point; 3]) -> bool {
     let sp = orient(t[0], t[1], t[2], p);
     let sq = orient(t[0], t[1], t[2], q);
     // Same side, or both on the plane (coplanar: not handled).
