@@ -20,7 +20,9 @@ use nape_mesh::clean::{ClipRegion, DecimateTarget, HalfSpace, KeepComponents};
 ///
 /// Operations run in a fixed order: weld, drop degenerate and duplicate faces, repair
 /// non-manifold edges and vertices, orient outward, drop inner shells, keep components,
-/// fill holes, clip and cap, decimate. A profile TOML sets them; flags override it.
+/// fill holes, clip and cap, decimate. A profile TOML sets them; flags override it. With
+/// --merge every input is cleaned on its own first (a part wholly outside the clip region is
+/// left out and reported), then the parts are merged into one body.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None, after_help = EXAMPLES)]
 struct Cli {
@@ -72,7 +74,7 @@ struct Cli {
     /// away from the kept side); repeat for several planes.
     #[arg(long, value_name = "PLANE")]
     clip_plane: Vec<String>,
-    /// Decimate to at most this many triangles.
+    /// Decimate to at most this many triangles (per input file: in a merge, per part).
     #[arg(long, value_name = "N")]
     decimate_faces: Option<usize>,
     /// Decimate within this surface deviation, a length with units (e.g. `0.2mm`).
