@@ -113,6 +113,69 @@ impl SurfaceMesh {
         m
     }
 
+    /// A sphere of radius `r` about `centre`: an icosahedron subdivided `levels` times (20·4^levels
+    /// outward triangles) with every vertex projected onto the sphere, in one group.
+    pub fn icosphere(centre: Point, r: f64, levels: usize, group: &str) -> SurfaceMesh {
+        let t = (1.0 + 5f64.sqrt()) / 2.0;
+        let mut pos: Vec<Vector> = [
+            [-1.0, t, 0.0],
+            [1.0, t, 0.0],
+            [-1.0, -t, 0.0],
+            [1.0, -t, 0.0],
+            [0.0, -1.0, t],
+            [0.0, 1.0, t],
+            [0.0, -1.0, -t],
+            [0.0, 1.0, -t],
+            [t, 0.0, -1.0],
+            [t, 0.0, 1.0],
+            [-t, 0.0, -1.0],
+            [-t, 0.0, 1.0],
+        ]
+        .iter()
+        .map(|p| Vector::new(p[0], p[1], p[2]).normalize())
+        .collect();
+        let mut tris: Vec<[u32; 3]> = vec![
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ];
+        for _ in 0..levels {
+            let mut mid = std::collections::HashMap::new();
+            let mut midpoint = |a: u32, b: u32, pos: &mut Vec<Vector>| -> u32 {
+                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    pos.push(((pos[a as usize] + pos[b as usize]) / 2.0).normalize());
+                    (pos.len() - 1) as u32
+                })
+            };
+            let mut next = Vec::with_capacity(tris.len() * 4);
+            for [a, b, c] in tris {
+                let ab = midpoint(a, b, &mut pos);
+                let bc = midpoint(b, c, &mut pos);
+                let ca = midpoint(c, a, &mut pos);
+                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+            }
+            tris = next;
+        }
+        SurfaceMesh::from_triangles(pos.iter().map(|v| centre + v * r).collect(), tris, group)
+    }
+
     /// A single-group mesh from positions and triangles.
     pub fn from_triangles(
         positions: Vec<Point>,

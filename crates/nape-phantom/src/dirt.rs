@@ -121,61 +121,9 @@ fn normals(m: &SurfaceMesh) -> Vec<Vector> {
 
 /// An icosphere (one subdivision, 80 triangles) at `c` with radius `r`, outward.
 fn icosphere(c: Point, r: f64) -> (Vec<Point>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<Vector> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vector::new(x, y, z).normalize())
-    .collect();
-    let faces: [[u32; 3]; 20] = [
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let mut mid = std::collections::HashMap::new();
-    let mut out = Vec::new();
-    let mut midpoint = |a: u32, b: u32, v: &mut Vec<Vector>| -> u32 {
-        *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-            v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-            (v.len() - 1) as u32
-        })
-    };
-    for [a, b, c] in faces {
-        let ab = midpoint(a, b, &mut v);
-        let bc = midpoint(b, c, &mut v);
-        let ca = midpoint(c, a, &mut v);
-        out.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-    }
-    (v.iter().map(|d| c + d * r).collect(), out)
+    let s = SurfaceMesh::icosphere(c, r, 1, "shell");
+    let tris = s.faces.iter().map(|f| [f[0], f[1], f[2]]).collect();
+    (s.positions, tris)
 }
 
 fn add(m: &mut SurfaceMesh, pts: Vec<Point>, tris: &[[u32; 3]], flip: bool) {
