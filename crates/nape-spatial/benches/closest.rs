@@ -74,18 +74,21 @@ fn anatomy(c: &mut Criterion) {
         &nape_meshio::ReadOptions::new(LengthUnit::Decimetre).with_group("body"),
     )
     .unwrap();
-    // The README's rough axis map (x, -z, y) * 1.03, then centre the skin's neck band on
-    // the vertebrae horizontally (a stand-in for the real registration).
+    // The README's rough axis map (x, -z, y) * 1.03 with the feet at z = 0, then the neck
+    // band (within 3 cm of the vertebrae's height, 12 cm of their mid-plane) centred on the
+    // vertebrae horizontally: a stand-in for the real registration.
     let (lo, hi) = bones.bounds().unwrap();
     let mapped: Vec<Point3<f64>> = skin
         .positions
         .iter()
         .map(|p| Point3::new(p.x, -p.z, p.y) * 1.03)
         .collect();
+    let feet = mapped.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let bone_mid = (lo.coords + hi.coords) * 0.5;
     let band: Vec<Point3<f64>> = mapped
         .iter()
-        .filter(|p| p.z >= lo.z - 0.03 && p.z <= hi.z + 0.03)
-        .copied()
+        .map(|p| p - nalgebra::Vector3::new(0.0, 0.0, feet))
+        .filter(|p| p.z >= lo.z - 0.03 && p.z <= hi.z + 0.03 && (p.x - bone_mid.x).abs() < 0.12)
         .collect();
     if band.is_empty() {
         println!("note: no skin vertices in the neck band; skipping the anatomy benchmark");
@@ -95,11 +98,16 @@ fn anatomy(c: &mut Criterion) {
         .iter()
         .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
         / band.len() as f64;
-    let bone_mid = (lo.coords + hi.coords) * 0.5;
     let shift = nalgebra::Vector3::new(bone_mid.x - mid.x, bone_mid.y - mid.y, 0.0);
     let queries: Vec<Point3<f64>> = band.iter().map(|p| p + shift).collect();
+    let tree = ObbTree::from_mesh(&bones).unwrap();
+    let mean = queries
+        .iter()
+        .map(|p| tree.closest_point(p).unwrap().distance)
+        .sum::<f64>()
+        / queries.len() as f64;
     println!(
-        "anatomy: C1-C7 {} triangles, {} skin vertices in the neck band",
+        "anatomy: C1-C7 {} triangles, {} skin vertices in the neck band, mean distance {mean:.4} m",
         bones.triangles().count(),
         queries.len()
     );

@@ -142,6 +142,9 @@ pub struct ObbTree {
     nodes: Vec<Node>,
     /// Triangle corners in leaf order.
     tris: Vec<[P; 3]>,
+    /// For each leaf-order slot: unit normal and offset of the triangle's plane (zero for a
+    /// degenerate triangle); `|n . p - d|` is a cheap lower bound on the distance.
+    planes: Vec<(V, f64)>,
     /// For each leaf-order slot: the triangle's input index.
     tri_index: Vec<u32>,
     /// For each leaf-order slot: the triangle's source face.
@@ -194,7 +197,20 @@ impl ObbTree {
         let mut builder = Builder::new(&corners);
         builder.run();
         let order = builder.order;
-        let tris = order.iter().map(|&i| corners[i as usize]).collect();
+        let tris: Vec<[P; 3]> = order.iter().map(|&i| corners[i as usize]).collect();
+        let planes = tris
+            .iter()
+            .map(|[a, b, c]| {
+                let n = (b - a).cross(&(c - a));
+                let len = n.norm();
+                let n = if len > 0.0 && (n / len).iter().all(|x| x.is_finite()) {
+                    n / len
+                } else {
+                    V::zeros()
+                };
+                (n, n.dot(&a.coords))
+            })
+            .collect();
         let tri_face = order
             .iter()
             .map(|&i| faces.map_or(i, |f| f[i as usize] as u32))
@@ -202,6 +218,7 @@ impl ObbTree {
         Ok(ObbTree {
             nodes: builder.nodes,
             tris,
+            planes,
             tri_index: order,
             tri_face,
         })
@@ -252,6 +269,11 @@ impl ObbTree {
             if node.count > 0 {
                 let start = node.first as usize;
                 for slot in start..start + node.count as usize {
+                    let (n, off) = &self.planes[slot];
+                    let s = n.dot(&p.coords) - off;
+                    if s * s > best2 {
+                        continue;
+                    }
                     let [a, b, c] = &self.tris[slot];
                     let (q, bary) = closest_point_on_triangle(p, a, b, c);
                     let e2 = (p - q).norm_squared();
