@@ -427,55 +427,9 @@ fn ellipse2(x: f64, y: f64, a: f64, b: f64) -> f64 {
     k0 * (k0 - 1.0) / k1
 }
 
-/// Euclidean distance from `p` to the triangle `a b c` (closest point by Voronoi regions).
+/// Euclidean distance from `p` to the triangle `a b c` (nape-spatial's exact closest point).
 pub(crate) fn point_triangle_distance(p: &P3, a: &P3, b: &P3, c: &P3) -> f64 {
-    (p - closest_point_on_triangle(p, a, b, c)).norm()
-}
-
-/// The point of triangle `a b c` closest to `p`.
-pub(crate) fn closest_point_on_triangle(p: &P3, a: &P3, b: &P3, c: &P3) -> P3 {
-    let ab = b - a;
-    let ac = c - a;
-    let ap = p - a;
-    let d1 = ab.dot(&ap);
-    let d2 = ac.dot(&ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return *a;
-    }
-    let bp = p - b;
-    let d3 = ab.dot(&bp);
-    let d4 = ac.dot(&bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return *b;
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let t = d1 / (d1 - d3);
-        return a + ab * t;
-    }
-    let cp = p - c;
-    let d5 = ab.dot(&cp);
-    let d6 = ac.dot(&cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return *c;
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let t = d2 / (d2 - d6);
-        return a + ac * t;
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return b + (c - b) * t;
-    }
-    let denom = va + vb + vc;
-    if denom.abs() < 1e-300 {
-        return *a;
-    }
-    let v = vb / denom;
-    let w = vc / denom;
-    a + ab * v + ac * w
+    (p - nape_spatial::closest_point_on_triangle(p, a, b, c).0).norm()
 }
 
 #[cfg(test)]
