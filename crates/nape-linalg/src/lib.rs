@@ -1,0 +1,594 @@
+//! nape's sparse linear algebra: concrete `f64` kernels over [faer], kept in one crate so that
+//! faer's generic code is instantiated (and optimised) here only (DESIGN §5).
+//!
+//! - [`SymMatrix`] and [`Assembly`]: a symmetric matrix stored as its lower triangle in
+//!   compressed sparse columns, whose pattern is found once from a first, collecting pass of
+//!   the assembly code and whose values are refilled every step by replaying the same
+//!   sequence of [`Assembly::add`] calls (no search, no allocation);
+//! - [`Ldlt`]: sparse `L D Lᵀ` with the fill-reducing ordering and symbolic factorization
+//!   computed once and reused for every numeric refactorization; with expected pivot signs it
+//!   is the regularised (quasi-definite) `L D Lᵀ` that solves KKT systems `[A Gᵀ; G −εI]`;
+//! - [`Llt`]: sparse Cholesky for SPD systems, same reuse;
+//! - [`pcg`] and [`gmres`]: preconditioned conjugate gradients (SPD) and restarted, right-
+//!   preconditioned GMRES (any nonsingular system), taking any [`Preconditioner`] — a stale
+//!   factorization of a nearby matrix is the intended one.
+//!
+//! ```
+//! use nape_linalg::{Assembly, Ldlt};
+//! // 2x2 SPD matrix [[4, 1], [1, 3]] assembled twice: once to find the pattern, once to fill.
+//! let fill = |a: &mut Assembly| {
+//!     a.add(0, 0, 4.0);
+//!     a.add(1, 0, 1.0);
+//!     a.add(1, 1, 3.0);
+//! };
+//! let mut asm = Assembly::collect(2);
+//! fill(&mut asm);
+//! asm.finish_pattern();
+//! asm.begin();
+//! fill(&mut asm);
+//! asm.end().expect("same sequence of adds");
+//! let mut ldlt = Ldlt::new(asm.matrix(), None).expect("symbolic");
+//! ldlt.factorize(asm.matrix()).expect("numeric");
+//! let mut x = vec![1.0, 2.0];
+//! ldlt.solve_in_place(&mut x);
+//! assert!((4.0 * x[0] + x[1] - 1.0).abs() < 1e-12 && (x[0] + 3.0 * x[1] - 2.0).abs() < 1e-12);
+//! ```
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+mod iterative;
+pub use iterative::{IterInfo, Preconditioner, gmres, pcg};
+
+/// Why a linear-algebra operation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LinalgError {
+    /// faer could not allocate or analyse the matrix.
+    #[error("sparse analysis failed: {0}")]
+    Analysis(String),
+    /// A numeric factorization met a zero (or, for LLT, non-positive) pivot.
+    #[error(
+        "numeric factorization failed at pivot {index} (matrix singular or not positive definite)"
+    )]
+    Pivot {
+        /// The (permuted) pivot index.
+        index: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("matrix has a non-finite value at slot {slot}")]
+    NonFinite {
+        /// The value slot.
+        slot: usize,
+    },
+    /// The replayed assembly did not make the same sequence of adds as the collecting pass.
+    #[error("assembly replay made {got} adds, the pattern was collected from {expected}")]
+    Replay {
+        /// Adds in the collecting pass.
+        expected: usize,
+        /// Adds in this pass.
+        got: usize,
+    },
+    /// Dimensions disagree.
+    #[error("dimension mismatch: expected {expected}, got {got}")]
+    Dimension {
+        /// Expected size.
+        expected: usize,
+        /// Given size.
+        got: usize,
+    },
+}
+
+/// A symmetric `n × n` matrix: its lower triangle (row ≥ column) in compressed sparse
+/// columns with sorted row indices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SymMatrix {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl SymMatrix {
+    /// The matrix with the pattern of the given (row, column) pairs (either triangle; both
+    /// orders name the same entry), all values zero. Diagonal entries are always included.
+    pub fn from_pattern(n: usize, pairs: impl IntoIterator<Item = (usize, usize)>) -> SymMatrix {
+        let mut cols: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
+        for (i, j) in pairs {
+            let (r, c) = if i >= j { (i, j) } else { (j, i) };
+            assert!(
+                r < n,
+                "pattern entry ({i}, {j}) outside an {n} x {n} matrix"
+            );
+            cols[c].push(r);
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for mut rows in cols {
+            rows.sort_unstable();
+            rows.dedup();
+            row_idx.extend(rows);
+            col_ptr.push(row_idx.len());
+        }
+        let nnz = row_idx.len();
+        SymMatrix {
+            n,
+            col_ptr,
+            row_idx,
+            values: vec![0.0; nnz],
+        }
+    }
+
+    /// Dimension `n`.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Stored entries (lower triangle and diagonal).
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// The value slot of entry `(i, j)` (either order), if it is in the pattern.
+    pub fn slot(&self, i: usize, j: usize) -> Option<usize> {
+        let (r, c) = if i >= j { (i, j) } else { (j, i) };
+        if c >= self.n {
+            return None;
+        }
+        let (lo, hi) = (self.col_ptr[c], self.col_ptr[c + 1]);
+        self.row_idx[lo..hi].binary_search(&r).ok().map(|k| lo + k)
+    }
+
+    /// The stored values, one per slot.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The stored values, mutable.
+    pub fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.values
+    }
+
+    /// Entry `(i, j)` (0 outside the pattern).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        self.slot(i, j).map_or(0.0, |s| self.values[s])
+    }
+
+    /// `y = A x`.
+    pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.n);
+        assert_eq!(y.len(), self.n);
+        y.fill(0.0);
+        for c in 0..self.n {
+            let xc = x[c];
+            let mut acc = 0.0;
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                let r = self.row_idx[k];
+                let v = self.values[k];
+                if r == c {
+                    acc += v * xc;
+                } else {
+                    y[r] += v * xc;
+                    acc += v * x[r];
+                }
+            }
+            y[c] += acc;
+        }
+    }
+
+    /// The full dense matrix, row major (for tests and small problems).
+    pub fn to_dense(&self) -> Vec<f64> {
+        let n = self.n;
+        let mut d = vec![0.0; n * n];
+        for c in 0..n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                let r = self.row_idx[k];
+                d[r * n + c] = self.values[k];
+                d[c * n + r] = self.values[k];
+            }
+        }
+        d
+    }
+
+    /// The first slot whose value is not finite, if any.
+    pub fn first_non_finite(&self) -> Option<usize> {
+        self.values.iter().position(|v| !v.is_finite())
+    }
+
+    fn faer(&self) -> SparseColMatRef<'_, usize, f64> {
+        let symbolic = SymbolicSparseColMatRef::new_checked(
+            self.n,
+            self.n,
+            &self.col_ptr,
+            None,
+            &self.row_idx,
+        );
+        SparseColMatRef::new(symbolic, &self.values)
+    }
+}
+
+/// Builds a [`SymMatrix`] from assembly code run twice: first collecting the entries it
+/// touches ([`Assembly::collect`], then [`Assembly::finish_pattern`]), then every step
+/// refilling the values by replaying the same sequence of [`Assembly::add`] calls between
+/// [`Assembly::begin`] and [`Assembly::end`]. The replay costs one indexed add per call.
+#[derive(Debug, Clone)]
+pub struct Assembly {
+    n: usize,
+    pairs: Vec<(u32, u32)>,
+    slots: Vec<u32>,
+    cursor: usize,
+    matrix: Option<SymMatrix>,
+}
+
+impl Assembly {
+    /// Starts the collecting pass of an `n × n` matrix.
+    pub fn collect(n: usize) -> Assembly {
+        Assembly {
+            n,
+            pairs: Vec::new(),
+            slots: Vec::new(),
+            cursor: 0,
+            matrix: None,
+        }
+    }
+
+    /// Whether the pattern has been built (replay mode).
+    pub fn is_replaying(&self) -> bool {
+        self.matrix.is_some()
+    }
+
+    /// Adds `v` to entry `(i, j)` and, for `i ≠ j`, to `(j, i)`: call it once per
+    /// symmetric pair (for a symmetric block on the diagonal, only for `i ≥ j`).
+    #[inline]
+    pub fn add(&mut self, i: usize, j: usize, v: f64) {
+        match &mut self.matrix {
+            None => {
+                debug_assert!(i < self.n && j < self.n);
+                self.pairs.push((i as u32, j as u32));
+            }
+            Some(m) => {
+                if let Some(&s) = self.slots.get(self.cursor) {
+                    m.values[s as usize] += v;
+                }
+                self.cursor += 1;
+            }
+        }
+    }
+
+    /// Ends the collecting pass: builds the pattern and the slot of every collected add.
+    pub fn finish_pattern(&mut self) {
+        let m = SymMatrix::from_pattern(
+            self.n,
+            self.pairs.iter().map(|&(i, j)| (i as usize, j as usize)),
+        );
+        self.slots = self
+            .pairs
+            .iter()
+            .map(|&(i, j)| {
+                m.slot(i as usize, j as usize)
+                    .map_or(u32::MAX, |s| s as u32)
+            })
+            .collect();
+        self.pairs = Vec::new();
+        self.matrix = Some(m);
+        self.cursor = 0;
+    }
+
+    /// Starts a replay: zeroes the values.
+    pub fn begin(&mut self) {
+        if let Some(m) = &mut self.matrix {
+            m.values.fill(0.0);
+        }
+        self.cursor = 0;
+    }
+
+    /// Ends a replay; fails if it made a different number of adds than the collecting pass.
+    pub fn end(&mut self) -> Result<(), LinalgError> {
+        if self.cursor != self.slots.len() {
+            return Err(LinalgError::Replay {
+                expected: self.slots.len(),
+                got: self.cursor,
+            });
+        }
+        Ok(())
+    }
+
+    /// The matrix (empty before [`Assembly::finish_pattern`]).
+    ///
+    /// # Panics
+    /// Before [`Assembly::finish_pattern`].
+    pub fn matrix(&self) -> &SymMatrix {
+        self.matrix
+            .as_ref()
+            .expect("Assembly::matrix called before finish_pattern")
+    }
+
+    /// The matrix, mutable (to add to its values directly by slot).
+    ///
+    /// # Panics
+    /// Before [`Assembly::finish_pattern`].
+    pub fn matrix_mut(&mut self) -> &mut SymMatrix {
+        self.matrix
+            .as_mut()
+            .expect("Assembly::matrix_mut called before finish_pattern")
+    }
+}
+
+fn symbolic_of(m: &SymMatrix) -> Result<SymbolicCholesky<usize>, LinalgError> {
+    factorize_symbolic_cholesky(
+        m.faer().symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        CholeskySymbolicParams::default(),
+    )
+    .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
+}
+
+fn check_finite(m: &SymMatrix) -> Result<(), LinalgError> {
+    match m.first_non_finite() {
+        Some(slot) => Err(LinalgError::NonFinite { slot }),
+        None => Ok(()),
+    }
+}
+
+fn check_dim(expected: usize, got: usize) -> Result<(), LinalgError> {
+    if expected != got {
+        return Err(LinalgError::Dimension { expected, got });
+    }
+    Ok(())
+}
+
+/// What a numeric factorization reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FactorInfo {
+    /// Pivots that the regularisation replaced (their sign was wrong or they were tiny).
+    pub regularized_pivots: usize,
+}
+
+/// Sparse `L D Lᵀ` of a symmetric matrix, with the ordering and symbolic factorization
+/// computed once (from the pattern) and reused by every [`Ldlt::factorize`].
+///
+/// Given the expected sign of every pivot (`+1` for the primal unknowns of a KKT system, `−1`
+/// for its multipliers), a pivot of the wrong sign or of magnitude below `epsilon` is
+/// replaced by `sign · delta` (faer's dynamic regularisation): the factorization of a
+/// quasi-definite matrix `[A Gᵀ; G −εI]` (A SPD, ε > 0) exists for every ordering
+/// (Vanderbei 1995), and a rank-deficient `G` (redundant constraints) is regularised instead
+/// of failing. Without signs it is the plain `L D Lᵀ`, which fails on zero pivots.
+pub struct Ldlt {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    signs: Option<Vec<i8>>,
+    epsilon: f64,
+    delta: f64,
+    mem: MemBuffer,
+    factored: bool,
+}
+
+impl Ldlt {
+    /// Analyses `pattern` (its values are not read): AMD ordering and symbolic factorization.
+    /// `signs`, if given, are the expected pivot signs (see the type documentation).
+    pub fn new(pattern: &SymMatrix, signs: Option<Vec<i8>>) -> Result<Ldlt, LinalgError> {
+        if let Some(s) = &signs {
+            check_dim(pattern.dim(), s.len())?;
+        }
+        let symbolic = symbolic_of(pattern)?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem =
+            MemBuffer::try_new(req).map_err(|_| LinalgError::Analysis("out of memory".into()))?;
+        Ok(Ldlt {
+            values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            signs,
+            epsilon: 1e-13,
+            delta: 1e-8,
+            mem,
+            factored: false,
+        })
+    }
+
+    /// Sets the regularisation thresholds (defaults `epsilon = 1e-13`, `delta = 1e-8`):
+    /// pivots below `epsilon` in magnitude, or of the wrong sign, become `sign · delta`.
+    pub fn set_regularization(&mut self, epsilon: f64, delta: f64) {
+        self.epsilon = epsilon;
+        self.delta = delta;
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.symbolic.nrows()
+    }
+
+    /// Entries of the factor `L` (a measure of its cost).
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Whether a numeric factorization is available.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+
+    /// Numeric factorization of `m`, which must have the pattern given to [`Ldlt::new`].
+    pub fn factorize(&mut self, m: &SymMatrix) -> Result<FactorInfo, LinalgError> {
+        check_dim(self.dim(), m.dim())?;
+        check_finite(m)?;
+        self.factored = false;
+        let reg = LdltRegularization {
+            dynamic_regularization_signs: self.signs.as_deref(),
+            dynamic_regularization_delta: if self.signs.is_some() {
+                self.delta
+            } else {
+                0.0
+            },
+            dynamic_regularization_epsilon: if self.signs.is_some() {
+                self.epsilon
+            } else {
+                0.0
+            },
+        };
+        let stack = MemStack::new(&mut self.mem);
+        self.symbolic
+            .factorize_numeric_ldlt(
+                &mut self.values,
+                m.faer(),
+                Side::Lower,
+                reg,
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .map_err(|e| match e {
+                faer::linalg::cholesky::ldlt::factor::LdltError::ZeroPivot { index } => {
+                    LinalgError::Pivot { index }
+                }
+            })?;
+        // faer's sparse LDLT does not return its regularisation count; the solve's residual
+        // tells the caller whether it matters.
+        self.factored = true;
+        Ok(FactorInfo::default())
+    }
+
+    /// Solves `A x = b` in place (`rhs` holds `b` and receives `x`) with the last numeric
+    /// factorization. Does nothing useful before one; check [`Ldlt::is_factored`].
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        assert_eq!(rhs.len(), self.dim());
+        let n = rhs.len();
+        let lref = LdltRef::new(&self.symbolic, &self.values);
+        let stack = MemStack::new(&mut self.mem);
+        lref.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            stack,
+        );
+    }
+}
+
+impl std::fmt::Debug for Ldlt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ldlt")
+            .field("dim", &self.dim())
+            .field("factor_nnz", &self.factor_nnz())
+            .field("factored", &self.factored)
+            .finish()
+    }
+}
+
+impl std::fmt::Debug for Llt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Llt")
+            .field("dim", &self.dim())
+            .field("factor_nnz", &self.factor_nnz())
+            .field("factored", &self.factored)
+            .finish()
+    }
+}
+
+impl Preconditioner for Ldlt {
+    fn apply(&mut self, r: &[f64], z: &mut [f64]) {
+        z.copy_from_slice(r);
+        self.solve_in_place(z);
+    }
+}
+
+/// Sparse Cholesky `L Lᵀ` of a symmetric positive definite matrix, symbolic part reused.
+pub struct Llt {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    mem: MemBuffer,
+    factored: bool,
+}
+
+impl Llt {
+    /// Analyses `pattern` (values not read).
+    pub fn new(pattern: &SymMatrix) -> Result<Llt, LinalgError> {
+        let symbolic = symbolic_of(pattern)?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem =
+            MemBuffer::try_new(req).map_err(|_| LinalgError::Analysis("out of memory".into()))?;
+        Ok(Llt {
+            values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            mem,
+            factored: false,
+        })
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.symbolic.nrows()
+    }
+
+    /// Entries of the factor.
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Numeric factorization; fails with [`LinalgError::Pivot`] if `m` is not positive
+    /// definite.
+    pub fn factorize(&mut self, m: &SymMatrix) -> Result<(), LinalgError> {
+        check_dim(self.dim(), m.dim())?;
+        check_finite(m)?;
+        self.factored = false;
+        let stack = MemStack::new(&mut self.mem);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.values,
+                m.faer(),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .map_err(|e| match e {
+                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
+                    LinalgError::Pivot { index }
+                }
+            })?;
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Whether a numeric factorization is available.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+
+    /// Solves `A x = b` in place.
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        assert_eq!(rhs.len(), self.dim());
+        let n = rhs.len();
+        let lref = LltRef::new(&self.symbolic, &self.values);
+        let stack = MemStack::new(&mut self.mem);
+        lref.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            stack,
+        );
+    }
+}
+
+impl Preconditioner for Llt {
+    fn apply(&mut self, r: &[f64], z: &mut [f64]) {
+        z.copy_from_slice(r);
+        self.solve_in_place(z);
+    }
+}
+
+#[cfg(test)]
+mod tests;
