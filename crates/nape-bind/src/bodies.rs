@@ -328,7 +328,7 @@ impl Body {
 }
 
 /// The frame of a rigid body, as written into binding files.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct FrameRecord {
     /// Body name.
     pub body: String,

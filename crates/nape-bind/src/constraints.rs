@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::attachments::{Action, Attachment, AttachmentTable, Selector};
 use crate::bodies::{Bodies, Body, BodyKind, Point};
@@ -15,7 +15,7 @@ use crate::error::BindError;
 use crate::stats::DistanceStats;
 
 /// One soft constraint (the constraint file's per-node record).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Constraint {
     /// The FE muscle body.
     pub muscle: String,
@@ -30,7 +30,7 @@ pub struct Constraint {
     /// Node-to-projection distance (the spring's rest length), metres.
     pub distance_m: f64,
     /// The node lies inside the bone.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub inside: bool,
 }
 

@@ -20,7 +20,7 @@ use nalgebra::Vector3;
 use nape_mesh::SurfaceMesh;
 use nape_volume::embed;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use nape_fit::{NeckRegion, Rule, RuleError};
 
@@ -30,7 +30,7 @@ use crate::error::BindError;
 use crate::stats::DistanceStats;
 
 /// Where skin vertices are bound; outside it they are static.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Region {
     /// Every vertex.
@@ -132,7 +132,7 @@ impl SkinOptions {
 }
 
 /// How a skin vertex is bound.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BindingKind {
     /// A spring to a point fixed in a rigid body's frame.
@@ -144,7 +144,7 @@ pub enum BindingKind {
 }
 
 /// The binding of one skin vertex (the skin binding file's per-vertex record).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VertexBinding {
     /// Skin vertex index.
     pub vertex: u32,
@@ -169,7 +169,7 @@ pub struct VertexBinding {
     /// Spring rest length: vertex-to-anchor distance, metres (0 for static vertices).
     pub distance_m: f64,
     /// The vertex lies inside the body it is bound to (the skin penetrates it).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub inside: bool,
 }
 

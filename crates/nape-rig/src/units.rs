@@ -18,6 +18,16 @@ pub enum Kind {
     StrainDamping,
     /// Angle: deg, rad.
     Angle,
+    /// Time: s, ms.
+    Time,
+    /// Pressure or elastic modulus: Pa, kPa, MPa, GPa.
+    Pressure,
+    /// Mass per area: kg/m2, g/cm2.
+    ArealDensity,
+    /// Acceleration: m/s2.
+    Acceleration,
+    /// Rate (inverse time): 1/s, Hz.
+    Rate,
 }
 
 impl Kind {
@@ -35,6 +45,16 @@ impl Kind {
             Kind::LinearDamping => &[("N s/m", 1.0), ("N*s/m", 1.0), ("Ns/m", 1.0)],
             Kind::StrainDamping => &[("N s", 1.0), ("N*s", 1.0), ("Ns", 1.0)],
             Kind::Angle => &[("deg", std::f64::consts::PI / 180.0), ("rad", 1.0)],
+            Kind::Time => &[("s", 1.0), ("ms", 1e-3)],
+            Kind::Pressure => &[("Pa", 1.0), ("kPa", 1e3), ("MPa", 1e6), ("GPa", 1e9)],
+            Kind::ArealDensity => &[
+                ("kg/m2", 1.0),
+                ("kg/m^2", 1.0),
+                ("g/cm2", 10.0),
+                ("g/cm^2", 10.0),
+            ],
+            Kind::Acceleration => &[("m/s2", 1.0), ("m/s^2", 1.0)],
+            Kind::Rate => &[("1/s", 1.0), ("Hz", 1.0)],
         }
     }
 
@@ -47,6 +67,11 @@ impl Kind {
             Kind::LinearDamping => "a damping",
             Kind::StrainDamping => "a strain-rate damping",
             Kind::Angle => "an angle",
+            Kind::Time => "a time",
+            Kind::Pressure => "a pressure or modulus",
+            Kind::ArealDensity => "a mass per area",
+            Kind::Acceleration => "an acceleration",
+            Kind::Rate => "a rate",
         }
     }
 }
@@ -92,5 +117,10 @@ mod tests {
         assert!(parse("kg", Kind::Mass).is_err());
         assert_eq!(parse("0.1 N s/m", Kind::LinearDamping), Ok(0.1));
         assert_eq!(parse("0 N s", Kind::StrainDamping), Ok(0.0));
+        assert_eq!(parse("50 MPa", Kind::Pressure), Ok(50e6));
+        assert_eq!(parse("250 ms", Kind::Time), Ok(0.25));
+        assert_eq!(parse("0.22 g/cm2", Kind::ArealDensity), Ok(2.2));
+        assert_eq!(parse("9.81 m/s2", Kind::Acceleration), Ok(9.81));
+        assert_eq!(parse("0.5 1/s", Kind::Rate), Ok(0.5));
     }
 }

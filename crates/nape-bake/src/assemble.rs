@@ -1,0 +1,459 @@
+//! The full model of a pipeline run: the rig (bodies, joints, actuators, crossed ligament
+//! strands), the FE muscles with their lumped masses and rest volumes, the soft constraints,
+//! and the skin (mass points, epidermal and connecting springs, per-vertex binding).
+//!
+//! Rules (docs/baked-format.md has the format, docs/rig.md the rig):
+//! - body frames are nape-bind's (origin at the enclosed volume's centroid, anatomy axes), so
+//!   every local point of the bindings is used as written;
+//! - FE rest volumes and lumped masses come from the runtime's own element rest data
+//!   ([`nape_runtime::fem::Element`]), so the two cannot disagree;
+//! - a spring's damping is given per family as a length-rate damping `c` (N·s/m) and stored
+//!   as the strain-rate damping `d = c · l₀` of the format;
+//! - skin vertex masses lump `skin_areal_density` × one third of every adjacent triangle's
+//!   area to the simulated vertices; static vertices carry no mass;
+//! - epidermal springs are the skin mesh edges with at least one simulated end (an edge
+//!   between two static vertices can never stretch);
+//! - a rest length below [`MIN_REST_LENGTH`] (a node or vertex lying on its anchor) is raised
+//!   to it, and counted.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion};
+use nape_bind::BindingKind as BindKind;
+use nape_format::{
+    Actuator, Anchor, BindingKind, Body, ElementKind, FeBody, Joint, JointKind, MAX_ELEMENT_NODES,
+    Model, Motion, Pose, Provenance, Skin, SkinBinding, SpringKind, Springs,
+};
+use nape_rig::{JointLimits, Rig};
+use nape_volume::CellKind;
+use serde::Serialize;
+
+use crate::anchors::Anchors;
+use crate::artifacts::Artifacts;
+use crate::error::BakeError;
+use crate::params::BakeParams;
+
+/// Shortest rest length a spring gets, metres (1 µm).
+pub const MIN_REST_LENGTH: f64 = 1e-6;
+
+/// What the assembly did, for the bake report.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct AssemblyReport {
+    /// Springs per kind.
+    pub springs: BTreeMap<String, usize>,
+    /// Springs whose rest length was raised to [`MIN_REST_LENGTH`], per kind.
+    pub raised_rest_lengths: BTreeMap<String, usize>,
+    /// Total rigid body mass, kg.
+    pub rigid_mass_kg: f64,
+    /// Total FE muscle mass, kg.
+    pub fe_mass_kg: f64,
+    /// Total simulated skin mass, kg.
+    pub skin_mass_kg: f64,
+    /// Per FE body: elements by kind, nodes, volume (cm³) and mass (kg).
+    pub fe_bodies: Vec<FeSummary>,
+}
+
+/// One FE body in the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FeSummary {
+    /// Name.
+    pub name: String,
+    /// Nodes.
+    pub nodes: usize,
+    /// Tetrahedra.
+    pub tets: usize,
+    /// Wedges.
+    pub wedges: usize,
+    /// Hexahedra.
+    pub hexes: usize,
+    /// Volume, cm³.
+    pub volume_cm3: f64,
+    /// Mass, kg.
+    pub mass_kg: f64,
+}
+
+/// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
+pub fn quaternion_of(m: &[[f64; 3]; 3]) -> [f64; 4] {
+    let m = Matrix3::from_fn(|r, c| m[r][c]);
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    [s * q.w, s * q.i, s * q.j, s * q.k]
+}
+
+fn element_kind(kind: CellKind) -> ElementKind {
+    match kind {
+        CellKind::Tet4 => ElementKind::Tet4,
+        CellKind::Wedge6 => ElementKind::Wedge6,
+        CellKind::Hex8 => ElementKind::Hex8,
+    }
+}
+
+fn runtime_kind(kind: CellKind) -> nape_runtime::fem::ElementKind {
+    match kind {
+        CellKind::Tet4 => nape_runtime::fem::ElementKind::Tet4,
+        CellKind::Wedge6 => nape_runtime::fem::ElementKind::Wedge6,
+        CellKind::Hex8 => nape_runtime::fem::ElementKind::Hex8,
+    }
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Builds the full model (no scene) from the artifacts and the rig.
+pub fn assemble(
+    art: &Artifacts,
+    rig: &Rig,
+    params: &BakeParams,
+    provenance: Provenance,
+) -> Result<(Model, AssemblyReport), BakeError> {
+    let mut report = AssemblyReport::default();
+    let mut anchors = Anchors::default();
+    let mut springs = Springs::default();
+    let add_spring = |springs: &mut Springs,
+                      report: &mut AssemblyReport,
+                      kind: SpringKind,
+                      ends: [u32; 2],
+                      k: f64,
+                      c: f64,
+                      rest: f64| {
+        let name = format!("{kind:?}").to_lowercase();
+        let rest = if rest < MIN_REST_LENGTH {
+            *report.raised_rest_lengths.entry(name.clone()).or_default() += 1;
+            MIN_REST_LENGTH
+        } else {
+            rest
+        };
+        *report.springs.entry(name).or_default() += 1;
+        springs.push(kind, ends, k, c * rest, rest)
+    };
+
+    // Rigid bodies, in the rig's (anatomy) order.
+    let mut bodies = Vec::with_capacity(rig.bodies.len());
+    for rb in &rig.bodies {
+        let ab = art.anatomy.body(&rb.name).ok_or_else(|| {
+            BakeError::input(&art.anatomy.manifest_path, format!("no body {}", rb.name))
+        })?;
+        let o = rb.origin;
+        let i = &rb.inertia;
+        bodies.push(Body {
+            name: rb.name.clone(),
+            role: rb.role.clone(),
+            motion: match rb.motion {
+                nape_rig::Motion::Dynamic => Motion::Dynamic,
+                nape_rig::Motion::Kinematic => Motion::Kinematic,
+                nape_rig::Motion::Static => Motion::Static,
+            },
+            mass: rb.mass,
+            com: rb.com,
+            inertia: [i[0][0], i[1][1], i[2][2], i[0][1], i[0][2], i[1][2]],
+            rest_pose: Pose {
+                translation: o,
+                rotation: [1.0, 0.0, 0.0, 0.0],
+            },
+            surface_vertices: ab
+                .surface
+                .positions
+                .iter()
+                .map(|p| [p.x - o[0], p.y - o[1], p.z - o[2]])
+                .collect(),
+            surface_triangles: ab.surface.triangles().map(|(t, _)| t).collect(),
+        });
+        report.rigid_mass_kg += rb.mass;
+    }
+    let body_index: HashMap<&str, u32> = bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (b.name.as_str(), i as u32))
+        .collect();
+    let body_of = |name: &str| {
+        body_index.get(name).copied().ok_or_else(|| {
+            BakeError::input(&art.anatomy.manifest_path, format!("no rigid body {name}"))
+        })
+    };
+
+    // Joints.
+    let mut joints = Vec::with_capacity(rig.joints.len());
+    for rj in &rig.joints {
+        let pose = |f: &nape_rig::JointFrame| Pose {
+            translation: f.origin,
+            rotation: quaternion_of(&f.rotation),
+        };
+        let kind = match rj.axis {
+            None => JointKind::Ball,
+            Some(axis) => {
+                // The axis in the joint frame: the parent frame's axes are the columns of
+                // its rotation (body axes are the anatomy's at rest).
+                let r = Matrix3::from_fn(|r, c| rj.parent_frame.rotation[r][c]);
+                let a = r.transpose() * nalgebra::Vector3::from(axis);
+                let a = a.normalize();
+                JointKind::Revolute {
+                    axis: [a.x, a.y, a.z],
+                }
+            }
+        };
+        let limits = match rj.limits {
+            JointLimits::Ball {
+                flexion,
+                extension,
+                lateral_bending,
+                axial_rotation,
+            } => [
+                [-extension, flexion],
+                [-lateral_bending, lateral_bending],
+                [-axial_rotation, axial_rotation],
+            ],
+            JointLimits::Revolute { min, max } => [[min, max], [0.0, 0.0], [0.0, 0.0]],
+        };
+        joints.push(Joint {
+            name: rj.name.clone(),
+            kind,
+            parent: body_of(&rj.parent)?,
+            child: body_of(&rj.child)?,
+            parent_frame: pose(&rj.parent_frame),
+            child_frame: pose(&rj.child_frame),
+            limits,
+        });
+    }
+
+    // Actuators and crossed ligament strands.
+    let rigid = |anchors: &mut Anchors, a: &nape_rig::Anchor| -> Result<u32, BakeError> {
+        Ok(anchors.add(Anchor::Rigid {
+            body: body_of(&a.body)?,
+            point: a.local,
+        }))
+    };
+    let mut actuators = Vec::with_capacity(rig.actuators.len());
+    for ra in &rig.actuators {
+        actuators.push(Actuator {
+            name: ra.name.clone(),
+            anchors: [
+                rigid(&mut anchors, &ra.origin)?,
+                rigid(&mut anchors, &ra.insertion)?,
+            ],
+            f_o: ra.f_o,
+            l_o: ra.l_o,
+            l_max: ra.l_max,
+            gamma: ra.gamma,
+            d_m: ra.damping,
+            tendon_ratio: ra.tendon_ratio,
+        });
+    }
+    for l in &rig.ligaments {
+        let ends = [rigid(&mut anchors, &l.a)?, rigid(&mut anchors, &l.b)?];
+        add_spring(
+            &mut springs,
+            &mut report,
+            SpringKind::Crossed,
+            ends,
+            l.stiffness,
+            l.damping,
+            l.rest_length,
+        );
+    }
+
+    // FE bodies.
+    let mut fe_bodies = Vec::with_capacity(art.volumes.len());
+    for v in &art.volumes {
+        let material = params.material_of(&v.name);
+        let rt_material = nape_runtime::fem::Material {
+            youngs_modulus: material.youngs_modulus,
+            poisson_ratio: material.poisson_ratio,
+            density: material.density,
+        };
+        let mut masses = vec![0.0; v.mesh.nodes.len()];
+        let mut kinds = Vec::with_capacity(v.mesh.cells.len());
+        let mut connectivity = Vec::new();
+        let mut volumes = Vec::with_capacity(v.mesh.cells.len());
+        let mut summary = FeSummary {
+            name: v.name.clone(),
+            nodes: v.mesh.nodes.len(),
+            tets: 0,
+            wedges: 0,
+            hexes: 0,
+            volume_cm3: 0.0,
+            mass_kg: 0.0,
+        };
+        for (c, cell) in v.mesh.cells.iter().enumerate() {
+            let nodes = &cell.nodes[..cell.kind.node_count()];
+            let rest: Vec<Point3<f64>> = nodes.iter().map(|&n| v.mesh.nodes[n as usize]).collect();
+            let e = nape_runtime::fem::Element::new(runtime_kind(cell.kind), &rest, &rt_material)
+                .map_err(|e| BakeError::input(&v.file, format!("cell {c}: {e}")))?;
+            for (&n, m) in nodes.iter().zip(e.lumped_masses()) {
+                masses[n as usize] += m;
+            }
+            match cell.kind {
+                CellKind::Tet4 => summary.tets += 1,
+                CellKind::Wedge6 => summary.wedges += 1,
+                CellKind::Hex8 => summary.hexes += 1,
+            }
+            kinds.push(element_kind(cell.kind));
+            connectivity.extend_from_slice(nodes);
+            volumes.push(e.volume());
+        }
+        if let Some(n) = masses.iter().position(|&m| m.is_nan() || m <= 0.0) {
+            return Err(BakeError::input(
+                &v.file,
+                format!("node {n} belongs to no element (zero mass)"),
+            ));
+        }
+        summary.volume_cm3 = volumes.iter().sum::<f64>() * 1e6;
+        summary.mass_kg = masses.iter().sum();
+        report.fe_mass_kg += summary.mass_kg;
+        report.fe_bodies.push(summary);
+        fe_bodies.push(FeBody {
+            name: v.name.clone(),
+            nodes: v.mesh.nodes.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            node_masses: masses,
+            element_kinds: kinds,
+            connectivity,
+            rest_volumes: volumes,
+            material,
+        });
+    }
+    let fe_of = |name: &str| -> u32 { art.volume_index(name).map_or(u32::MAX, |i| i as u32) };
+
+    // Soft constraints.
+    let k_constraint = params
+        .constraint
+        .stiffness
+        .unwrap_or(art.constraints.stiffness_n_per_m);
+    for c in &art.constraints.constraints {
+        let node = anchors.add(Anchor::FeNode {
+            fe_body: fe_of(&c.muscle),
+            node: c.node,
+        });
+        let bone = anchors.add(Anchor::Rigid {
+            body: body_of(&c.bone)?,
+            point: c.local,
+        });
+        add_spring(
+            &mut springs,
+            &mut report,
+            SpringKind::Constraint,
+            [node, bone],
+            k_constraint,
+            params.constraint.damping,
+            c.distance_m,
+        );
+    }
+
+    // The skin.
+    let vertices: Vec<[f64; 3]> = art
+        .skin_mesh
+        .positions
+        .iter()
+        .map(|p| [p.x, p.y, p.z])
+        .collect();
+    let triangles: Vec<[u32; 3]> = art.skin_mesh.triangles().map(|(t, _)| t).collect();
+    let simulated: Vec<bool> = art
+        .skin
+        .vertices
+        .iter()
+        .map(|v| v.kind != BindKind::Static)
+        .collect();
+    let mut vertex_masses = vec![0.0; vertices.len()];
+    let mut edges = BTreeSet::new();
+    for t in &triangles {
+        let area = art.skin_mesh.triangle_area(*t);
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if simulated[a as usize] {
+                vertex_masses[a as usize] += params.skin_areal_density * area / 3.0;
+            }
+            if simulated[a as usize] || simulated[b as usize] {
+                edges.insert((a.min(b), a.max(b)));
+            }
+        }
+    }
+    report.skin_mass_kg = vertex_masses.iter().sum();
+    let mut skin_springs = Vec::new();
+    let k_epidermal = params.epidermal.stiffness.unwrap_or(1.2e3);
+    for (a, b) in edges {
+        let ends = [
+            anchors.add(Anchor::SkinVertex { vertex: a }),
+            anchors.add(Anchor::SkinVertex { vertex: b }),
+        ];
+        let rest = distance(&vertices[a as usize], &vertices[b as usize]);
+        skin_springs.push(add_spring(
+            &mut springs,
+            &mut report,
+            SpringKind::Epidermal,
+            ends,
+            k_epidermal,
+            params.epidermal.damping,
+            rest,
+        ));
+    }
+    let k_connecting = params.connecting.stiffness.unwrap_or(0.5e3);
+    let mut bindings = Vec::with_capacity(vertices.len());
+    for v in &art.skin.vertices {
+        let body_anchor = match v.kind {
+            BindKind::Static | BindKind::Rigid => Anchor::Rigid {
+                body: body_of(&v.body)?,
+                point: v.local.ok_or_else(|| {
+                    BakeError::input(
+                        &art.dir,
+                        format!("skin vertex {} has no local point", v.vertex),
+                    )
+                })?,
+            },
+            BindKind::Fem => {
+                let w = v.weights.as_deref().unwrap_or_default();
+                if w.is_empty() || w.len() > MAX_ELEMENT_NODES {
+                    return Err(BakeError::input(
+                        &art.dir,
+                        format!("skin vertex {} has {} weights", v.vertex, w.len()),
+                    ));
+                }
+                let mut weights = [0.0; MAX_ELEMENT_NODES];
+                weights[..w.len()].copy_from_slice(w);
+                Anchor::FeElement {
+                    fe_body: fe_of(&v.body),
+                    element: v.element.unwrap_or(u32::MAX),
+                    weights,
+                }
+            }
+        };
+        let anchor = anchors.add(body_anchor);
+        let kind = match v.kind {
+            BindKind::Static => BindingKind::Static,
+            BindKind::Rigid => BindingKind::Rigid,
+            BindKind::Fem => BindingKind::Fe,
+        };
+        if kind != BindingKind::Static {
+            let vertex = anchors.add(Anchor::SkinVertex { vertex: v.vertex });
+            skin_springs.push(add_spring(
+                &mut springs,
+                &mut report,
+                SpringKind::Connecting,
+                [vertex, anchor],
+                k_connecting,
+                params.connecting.damping,
+                v.distance_m,
+            ));
+        }
+        bindings.push(SkinBinding { kind, anchor });
+    }
+    skin_springs.sort_unstable();
+
+    let model = Model {
+        provenance,
+        bodies,
+        joints,
+        actuators,
+        springs,
+        fe_bodies,
+        anchors: anchors.into_list(),
+        skin: Skin {
+            vertices,
+            vertex_masses,
+            triangles,
+            springs: skin_springs,
+            bindings,
+        },
+        scene: None,
+    };
+    model.validate()?;
+    Ok((model, report))
+}
