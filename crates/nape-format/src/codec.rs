@@ -118,7 +118,8 @@ pub struct Manifest {
     pub units: Units,
     /// Always [`Conventions::v1`] for major version 1.
     pub conventions: Conventions,
-    /// The content digest (64 lowercase hex digits), verified.
+    /// The content digest stored in the file (64 lowercase hex digits): verified by [`read`]
+    /// and [`read_with`] unless told otherwise, reported by [`read_unchecked`].
     pub content_sha256: String,
     /// Bytes of the safetensors header (JSON, padded).
     pub header_len: u64,
@@ -662,6 +663,16 @@ fn names<'a>(it: impl Iterator<Item = &'a String>) -> Vec<NameDoc> {
 /// The same model always gives the same bytes.
 pub fn write(model: &Model) -> Result<Vec<u8>, FormatError> {
     model.validate()?;
+    write_unvalidated(model)
+}
+
+/// [`write`] without [`Model::validate`]: encodes whatever the model holds (NaN, indices out
+/// of range...) with a correct digest, so that tests of checkers can make files that
+/// [`read`] refuses but [`read_unchecked`] decodes. Fails (without panicking) when a tensor's
+/// data does not fill its shape (arrays of a group that disagree in length) or a count does
+/// not fit a u32. Not for producing models: use [`write`].
+#[doc(hidden)]
+pub fn write_unvalidated(model: &Model) -> Result<Vec<u8>, FormatError> {
     let out = encode_tensors(model)?;
     let zeroed = serde_json::to_string(&document(model, ZERO_DIGEST))
         .map_err(|e| FormatError::Metadata(e.to_string()))?;
@@ -1274,6 +1285,62 @@ pub fn read_with_manifest(bytes: &[u8]) -> Result<(Model, Manifest), FormatError
 
 /// [`read_with_manifest`] with options.
 pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<(Model, Manifest), FormatError> {
+    let mode = if options.verify_digest {
+        DigestMode::Enforce
+    } else {
+        DigestMode::Skip
+    };
+    let (model, manifest, _) = read_inner(bytes, mode)?;
+    model.validate()?;
+    Ok((model, manifest))
+}
+
+/// Whether a file's stored content digest matches its content (see [`read_unchecked`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DigestStatus {
+    /// The stored digest is the digest of the content.
+    Match,
+    /// The stored digest differs from the digest of the content.
+    Mismatch {
+        /// The digest stored in the metadata.
+        stored: String,
+        /// The digest of the content as read.
+        computed: String,
+    },
+}
+
+/// Decodes a structurally sound file without judging its content: for checkers (`nape-check`)
+/// that name every problem of a file instead of stopping at the first.
+///
+/// The container, document, version, units, conventions, tensor dtypes and shapes, enum tags,
+/// offset tables, connectivity spans and unused (padding) entries are checked exactly as by
+/// [`read_with`] (steps 1–3 of "Validation" in `docs/baked-format.md`; a failure is a
+/// [`FormatError`]). The content digest is computed but not enforced (its outcome is the
+/// [`DigestStatus`]), and [`Model::validate`] does not run: the model may hold NaN, indices out
+/// of range, non-unit quaternions and so on, so a caller must not index with its values
+/// unchecked. [`Manifest::content_sha256`] is the stored digest. Every array's length still
+/// follows from the header (so decoding allocates at most a small multiple of the file size)
+/// and no input makes it panic; `crates/nape-format/fuzz` fuzzes this path too.
+pub fn read_unchecked(bytes: &[u8]) -> Result<(Model, Manifest, DigestStatus), FormatError> {
+    read_inner(bytes, DigestMode::Report)
+}
+
+/// What the reader does with the content digest.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum DigestMode {
+    /// Compute it and refuse a mismatch.
+    Enforce,
+    /// Do not compute it.
+    Skip,
+    /// Compute it and report the outcome.
+    Report,
+}
+
+/// Everything but [`Model::validate`]: container, document, digest (by `digest`), tensors.
+fn read_inner(
+    bytes: &[u8],
+    digest: DigestMode,
+) -> Result<(Model, Manifest, DigestStatus), FormatError> {
     if bytes.len() < 8 {
         return Err(FormatError::Truncated { len: bytes.len() });
     }
@@ -1342,7 +1409,8 @@ pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<(Model, Manifest)
         })?
         .to_string();
     let infos: HashMap<String, &TensorInfo> = meta.tensors();
-    if options.verify_digest {
+    let mut status = DigestStatus::Match;
+    if digest != DigestMode::Skip {
         let mut zeroed = document.clone();
         zeroed.replace_range(p..p + 64, ZERO_DIGEST);
         let sorted: BTreeMap<&str, &TensorInfo> =
@@ -1360,9 +1428,15 @@ pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<(Model, Manifest)
                 )
             }),
         );
-        // Under cargo-fuzz the digest is computed but not enforced (see fuzz/fuzz_targets).
-        if computed != stored && !cfg!(fuzzing) {
-            return Err(FormatError::DigestMismatch { stored, computed });
+        if computed != stored {
+            // Under cargo-fuzz the digest is computed but not enforced (see fuzz/fuzz_targets).
+            if digest == DigestMode::Enforce && !cfg!(fuzzing) {
+                return Err(FormatError::DigestMismatch { stored, computed });
+            }
+            status = DigestStatus::Mismatch {
+                stored: stored.clone(),
+                computed,
+            };
         }
     }
 
@@ -1401,7 +1475,6 @@ pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<(Model, Manifest)
             version: version.to_string(),
         });
     }
-    model.validate()?;
     Ok((
         model,
         Manifest {
@@ -1412,6 +1485,7 @@ pub fn read_with(bytes: &[u8], options: ReadOptions) -> Result<(Model, Manifest)
             content_sha256: stored,
             header_len,
         },
+        status,
     ))
 }
 

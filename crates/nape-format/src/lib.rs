@@ -24,10 +24,12 @@ mod validate;
 #[cfg(test)]
 mod tests;
 
+#[doc(hidden)]
+pub use codec::write_unvalidated;
 pub use codec::{
-    CURRENT_VERSION, Conventions, FORMAT_NAME, FormatVersion, MAX_HEADER_LEN, METADATA_KEY,
-    Manifest, ReadOptions, Units, VERSION_MAJOR, VERSION_MINOR, read, read_file, read_with,
-    read_with_manifest, write, write_file,
+    CURRENT_VERSION, Conventions, DigestStatus, FORMAT_NAME, FormatVersion, MAX_HEADER_LEN,
+    METADATA_KEY, Manifest, ReadOptions, Units, VERSION_MAJOR, VERSION_MINOR, read, read_file,
+    read_unchecked, read_with, read_with_manifest, write, write_file,
 };
 pub use error::FormatError;
 pub use model::*;

@@ -51,6 +51,37 @@ fn quat(axis: [f64; 3], angle: f64) -> [f64; 4] {
     [c, axis[0] * s, axis[1] * s, axis[2] * s]
 }
 
+/// The quaternion product `a b` (first `b`, then `a`).
+fn multiply(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// The inverse of a unit quaternion.
+fn conjugate(q: [f64; 4]) -> [f64; 4] {
+    [q[0], -q[1], -q[2], -q[3]]
+}
+
+/// Rotates `p` by the unit quaternion `q`.
+fn rotate(q: [f64; 4], p: [f64; 3]) -> [f64; 3] {
+    let r = multiply(multiply(q, [0.0, p[0], p[1], p[2]]), conjugate(q));
+    [r[1], r[2], r[3]]
+}
+
+/// Maps a point of the inner frame to the outer frame.
+fn apply(pose: &Pose, p: [f64; 3]) -> [f64; 3] {
+    let r = rotate(pose.rotation, p);
+    [
+        r[0] + pose.translation[0],
+        r[1] + pose.translation[1],
+        r[2] + pose.translation[2],
+    ]
+}
+
 /// Places a point: shear, then rotate about z by 20°, then move to the neck.
 fn place(p: [f64; 3]) -> [f64; 3] {
     let sheared = [p[0] + 0.2 * p[2], p[1], p[2]];
@@ -94,40 +125,51 @@ fn body(name: &str, role: &str, motion: Motion, mass: f64, size: f64, rest: Pose
 /// rotated, positively oriented in VTK order), every anchor kind, every spring kind, a
 /// four-vertex skin patch with every binding kind, an actuator and a scene with a joint and
 /// an activation track. For examples, tests of other crates and the Python reader test.
+///
+/// Physically valid too (`nape-check` passes it): positive masses, volumes and inertias,
+/// joint pivots on both bodies' surfaces with coinciding joint frames at rest, the constraint's
+/// bone end on the bone's surface, FE anchors inside their elements, every simulated skin
+/// vertex tied by a connecting spring.
 pub fn sample_model() -> Model {
+    // The bodies are tetrahedra with a corner at their frame origin. Each joint's pivot is a
+    // point on both bodies' surfaces: on the base's slanted face and the skull's bottom face,
+    // then on the skull's face y = 0 and the mandible's face y = 0; the child's rest pose
+    // follows from the pivot, and the child's joint frame is turned so that both joint
+    // frames coincide in the world at rest (rest angles 0, within the limits).
+    let base_rest = Pose {
+        translation: [0.0, 0.0, 1.30],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+    };
+    let base_pivot = [0.02, 0.02, 0.06]; // on x + y + z = 0.1
+    let skull_pivot = [0.01, 0.01, 0.0]; // on z = 0
+    let skull_rotation = quat([0.0, 0.0, 1.0], 0.5);
+    let skull_rest = Pose {
+        translation: sub(
+            apply(&base_rest, base_pivot),
+            rotate(skull_rotation, skull_pivot),
+        ),
+        rotation: skull_rotation,
+    };
+    let skull_hinge = [0.05, 0.0, 0.05]; // on y = 0
+    let mandible_hinge = [0.02, 0.0, 0.02]; // on y = 0
+    let mandible_rotation = quat([1.0, 0.0, 0.0], -0.25);
+    let mandible_rest = Pose {
+        translation: sub(
+            apply(&skull_rest, skull_hinge),
+            rotate(mandible_rotation, mandible_hinge),
+        ),
+        rotation: mandible_rotation,
+    };
     let bodies = vec![
-        body(
-            "base",
-            "base",
-            Motion::Static,
-            5.0,
-            0.1,
-            Pose {
-                translation: [0.0, 0.0, 1.30],
-                rotation: [1.0, 0.0, 0.0, 0.0],
-            },
-        ),
-        body(
-            "skull",
-            "skull",
-            Motion::Kinematic,
-            4.5,
-            0.15,
-            Pose {
-                translation: [0.0, 0.01, 1.55],
-                rotation: quat([0.0, 0.0, 1.0], 0.5),
-            },
-        ),
+        body("base", "base", Motion::Static, 5.0, 0.1, base_rest),
+        body("skull", "skull", Motion::Kinematic, 4.5, 0.15, skull_rest),
         body(
             "mandible",
             "mandible",
             Motion::Dynamic,
             0.2,
             0.08,
-            Pose {
-                translation: [0.0, -0.05, 1.50],
-                rotation: quat([1.0, 0.0, 0.0], -0.25),
-            },
+            mandible_rest,
         ),
     ];
     let joints = vec![
@@ -137,12 +179,12 @@ pub fn sample_model() -> Model {
             parent: 0,
             child: 1,
             parent_frame: Pose {
-                translation: [0.0, 0.0, 0.2],
+                translation: base_pivot,
                 rotation: [1.0, 0.0, 0.0, 0.0],
             },
             child_frame: Pose {
-                translation: [0.0, 0.0, -0.05],
-                rotation: quat([0.0, 0.0, 1.0], -0.5),
+                translation: skull_pivot,
+                rotation: conjugate(skull_rotation),
             },
             limits: [[-0.6, 0.5], [-0.4, 0.4], [-1.2, 1.2]],
         },
@@ -154,12 +196,12 @@ pub fn sample_model() -> Model {
             parent: 1,
             child: 2,
             parent_frame: Pose {
-                translation: [0.0, -0.03, -0.02],
+                translation: skull_hinge,
                 rotation: [1.0, 0.0, 0.0, 0.0],
             },
             child_frame: Pose {
-                translation: [0.0, 0.02, 0.01],
-                rotation: [1.0, 0.0, 0.0, 0.0],
+                translation: mandible_hinge,
+                rotation: multiply(conjugate(mandible_rotation), skull_rotation),
             },
             limits: [[0.0, 0.5], [0.0, 0.0], [0.0, 0.0]],
         },
@@ -234,10 +276,11 @@ pub fn sample_model() -> Model {
         Anchor::SkinVertex { vertex: 1 },
         Anchor::SkinVertex { vertex: 2 },
         Anchor::SkinVertex { vertex: 3 },
-        // 4: rigid on the base, 5: FE element (tet centroid), 6: FE node, 7: world
+        // 4: rigid on the base (on its slanted face x + y + z = 0.1: the bone end of the
+        // constraint), 5: FE element (tet centroid), 6: FE node, 7: world
         Anchor::Rigid {
             body: 0,
-            point: [0.01, 0.02, 0.03],
+            point: [0.03, 0.03, 0.04],
         },
         Anchor::FeElement {
             fe_body: 0,

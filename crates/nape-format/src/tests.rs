@@ -507,3 +507,60 @@ fn the_digest_check_can_be_skipped_but_not_validation() {
         matches!(read_with(&bytes, fast), Err(FormatError::NonFinite { field, .. }) if field == "bodies.mass[0]")
     );
 }
+
+#[test]
+fn read_unchecked_reports_the_digest_and_skips_validation() {
+    let bytes = sample_bytes();
+    let (model, manifest, status) = read_unchecked(&bytes).expect("reads");
+    assert_eq!(model, sample_model());
+    assert_eq!(status, DigestStatus::Match);
+    assert_eq!(manifest, read_with_manifest(&bytes).expect("reads").1);
+
+    // A flipped data byte: read refuses the digest, read_unchecked reports it.
+    let mut flipped = bytes.clone();
+    let last = flipped.len() - 1;
+    flipped[last] ^= 1;
+    let (_, manifest, status) = read_unchecked(&flipped).expect("still decodes");
+    match status {
+        DigestStatus::Mismatch { stored, computed } => {
+            assert_eq!(stored, manifest.content_sha256);
+            assert_ne!(stored, computed);
+        }
+        DigestStatus::Match => panic!("the flip must change the digest"),
+    }
+
+    // What validate refuses (NaN, an index out of range) still decodes, with a good digest.
+    let mut bad = sample_model();
+    bad.bodies[1].mass = f64::NAN;
+    bad.springs.anchors[0][1] = 999;
+    assert!(write(&bad).is_err());
+    let bytes = write_unvalidated(&bad).expect("encodes anyway");
+    assert!(matches!(err(&bytes), FormatError::NonFinite { .. }));
+    let (model, _, status) = read_unchecked(&bytes).expect("decodes");
+    assert_eq!(status, DigestStatus::Match);
+    assert!(model.bodies[1].mass.is_nan());
+    assert_eq!(model.springs.anchors[0][1], 999);
+
+    // Structural failures stay errors.
+    assert!(matches!(
+        read_unchecked(&bytes[..bytes.len() - 1]),
+        Err(FormatError::Container(_))
+    ));
+    assert!(matches!(
+        read_unchecked(b"garbage!garbage!"),
+        Err(FormatError::HeaderTooLarge { .. } | FormatError::HeaderPastEnd { .. })
+    ));
+    let wrong_shape = edit(|p| {
+        let t = p.tensors.get_mut("springs.k").expect("present");
+        t.1 = vec![t.1[0] - 1];
+        t.2.truncate(t.2.len() - 8);
+    });
+    assert!(matches!(
+        read_unchecked(&wrong_shape),
+        Err(FormatError::WrongShape { .. })
+    ));
+    // Groups whose arrays disagree in length cannot be encoded at all.
+    let mut uneven = sample_model();
+    uneven.springs.k.pop();
+    assert!(write_unvalidated(&uneven).is_err());
+}

@@ -433,4 +433,30 @@ proptest! {
         bytes[i] ^= x;
         prop_assert!(read(&bytes).is_err());
     }
+
+    #[test]
+    fn read_unchecked_never_panics_and_what_it_decodes_encodes_again(
+        s in sizes(),
+        flips in prop::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 0..8),
+        cut in any::<Option<prop::sample::Index>>(),
+    ) {
+        let mut bytes = write(&build(&s)).expect("a valid model writes");
+        for (at, x) in &flips {
+            let i = at.index(bytes.len());
+            bytes[i] ^= x;
+        }
+        if let Some(cut) = cut {
+            bytes.truncate(cut.index(bytes.len()));
+        }
+        if let Ok((model, _, status)) = read_unchecked(&bytes) {
+            if flips.is_empty() && cut.is_none() {
+                prop_assert_eq!(status, DigestStatus::Match);
+            }
+            // Whatever decodes (NaN and all) encodes again and decodes to the same bits.
+            let again = write_unvalidated(&model).expect("a decoded model encodes");
+            let (back, _, status) = read_unchecked(&again).expect("what we encode decodes");
+            prop_assert_eq!(status, DigestStatus::Match);
+            prop_assert!(same_bits(&back, &model));
+        }
+    }
 }
