@@ -805,6 +805,39 @@ fn signed_distance(
     }
 }
 
+/// Step of the search along a bilateral joint's lateral line, metres (distances are
+/// 1-Lipschitz, so the best sample is within half a step of the best point).
+const LATERAL_STEP_M: f64 = 2.5e-4;
+
+/// On the half-line from `pivot` along `dir` (world, unit), up to the bilateral reach: the
+/// smallest over its points of the larger of the two bodies' surface distances (unsigned),
+/// metres; infinite when a surface is unusable.
+fn bilateral_side(
+    m: &Model,
+    surfaces: &mut Surfaces,
+    bodies: [usize; 2],
+    pivot: &P,
+    dir: &Vector3<f64>,
+    o: &CheckOptions,
+) -> f64 {
+    let frames = bodies.map(|b| m.bodies.get(b).and_then(|x| Frame::of(&x.rest_pose)));
+    let steps = (o.bilateral_reach_m / LATERAL_STEP_M).ceil().min(1e6) as usize;
+    let mut best = f64::INFINITY;
+    for k in 1..=steps {
+        let q = pivot + dir * (k as f64 * LATERAL_STEP_M);
+        let mut worst = 0.0f64;
+        for (b, frame) in bodies.iter().zip(&frames) {
+            let d = match (frame, surfaces.get(m, *b)) {
+                (Some(f), Some(Ok(s))) => s.distance(&f.inverse_apply(&q)),
+                _ => f64::INFINITY,
+            };
+            worst = worst.max(d);
+        }
+        best = best.min(worst);
+    }
+    best
+}
+
 fn joints(c: &mut Ctx, m: &Model, surfaces: &mut Surfaces) -> Vec<JointFigures> {
     let o = c.o;
     let mut figures = Vec::with_capacity(m.joints.len());
@@ -840,6 +873,8 @@ fn joints(c: &mut Ctx, m: &Model, surfaces: &mut Surfaces) -> Vec<JointFigures> 
             frame_gap_m: None,
             parent_distance_m: None,
             child_distance_m: None,
+            lateral_distances_m: None,
+            bilateral: false,
         };
         let world = |b: usize, frame: &nape_format::Pose| -> Option<Frame> {
             let body = Frame::of(&m.bodies.get(b)?.rest_pose)?;
@@ -912,6 +947,7 @@ fn joints(c: &mut Ctx, m: &Model, surfaces: &mut Surfaces) -> Vec<JointFigures> 
         // The pivot on both surfaces.
         let pivot = P::from((fp.translation + fc.translation) * 0.5);
         fig.pivot_m = Some([pivot.x, pivot.y, pivot.z]);
+        let mut measured = Vec::with_capacity(2);
         for (b, role) in [(p, "parent"), (ch, "child")] {
             match signed_distance(m, surfaces, b, &pivot) {
                 Ok(None) => {}
@@ -924,24 +960,59 @@ fn joints(c: &mut Ctx, m: &Model, surfaces: &mut Surfaces) -> Vec<JointFigures> 
                     } else {
                         fig.child_distance_m = Some(d);
                     }
-                    c.test(
-                        Invariant::JointPivotSurface,
-                        d <= o.pivot_tolerance_m,
-                        item,
-                        || {
-                            format!(
-                                "the pivot at [{:.4}, {:.4}, {:.4}] m is {} outside the surface of the {role} {} (tolerance {})",
-                                pivot.x,
-                                pivot.y,
-                                pivot.z,
-                                mm(d),
-                                body_item(m, b),
-                                mm(o.pivot_tolerance_m)
-                            )
-                        },
-                    );
+                    measured.push((b, role, d));
                 }
             }
+        }
+        // A bilateral joint (two articulations, one per side: the occipital condyles, the
+        // lateral atlanto-axial joints, both TMJs, both cricothyroid joints) has its pivot
+        // midway between them, away from bone by construction (docs/rig.md). It passes when
+        // on each side of the pivot its lateral line (the revolute axis; for a ball joint the
+        // joint frame's x axis, the anatomy's left-right axis at rest) has a point within the
+        // tolerance of both bodies: where that side's articulation is.
+        let far = measured.iter().any(|&(_, _, d)| d > o.pivot_tolerance_m);
+        if far && measured.len() == 2 && o.bilateral_reach_m > 0.0 {
+            let lateral = match joint.kind {
+                JointKind::Revolute { axis } => Vector3::from(axis),
+                JointKind::Ball => Vector3::x(),
+            };
+            let norm = lateral.norm();
+            if norm.is_finite() && norm > 0.0 {
+                let dir = fp.rotation * (lateral / norm);
+                let sides = [1.0, -1.0]
+                    .map(|side| bilateral_side(m, surfaces, [p, ch], &pivot, &(dir * side), o));
+                fig.lateral_distances_m = Some(sides);
+                fig.bilateral = sides.iter().all(|&d| d <= o.pivot_tolerance_m);
+            }
+        }
+        for (b, role, d) in measured {
+            let bilateral = fig.bilateral;
+            let lateral = fig.lateral_distances_m;
+            c.test(
+                Invariant::JointPivotSurface,
+                d <= o.pivot_tolerance_m || bilateral,
+                item,
+                || {
+                    let mut text = format!(
+                        "the pivot at [{:.4}, {:.4}, {:.4}] m is {} outside the surface of the {role} {} (tolerance {})",
+                        pivot.x,
+                        pivot.y,
+                        pivot.z,
+                        mm(d),
+                        body_item(m, b),
+                        mm(o.pivot_tolerance_m)
+                    );
+                    if let Some([a, bb]) = lateral {
+                        text.push_str(&format!(
+                            ", and it is not the midpoint of two articulations either: along the joint's lateral line the closest points to both bodies are {} (+ side) and {} (- side) from them (reach {})",
+                            mm(a),
+                            mm(bb),
+                            mm(o.bilateral_reach_m)
+                        ));
+                    }
+                    text
+                },
+            );
         }
         figures.push(fig);
     }

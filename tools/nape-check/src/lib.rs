@@ -64,7 +64,8 @@ pub enum Invariant {
     /// At rest a revolute joint's relative rotation is about its axis and every joint's rest
     /// angles are within its limits.
     JointRestPose,
-    /// Joint pivots lie on (within the pivot tolerance of) or inside both bodies' surfaces.
+    /// Joint pivots lie on (within the pivot tolerance of) or inside both bodies' surfaces;
+    /// a bilateral joint's articulations do, on both sides of its pivot.
     JointPivotSurface,
     /// Actuator parameters: f_o > 0, 0 < l_o < l_max, γ ≥ 0, d_m ≥ 0, 0 ≤ r < 1.
     ActuatorParameters,
@@ -197,6 +198,9 @@ impl std::fmt::Display for Invariant {
 pub struct CheckOptions {
     /// How far a joint pivot may be from each body's surface when it is outside it.
     pub pivot_tolerance_m: f64,
+    /// How far along its lateral line from the pivot a bilateral joint's articulations may
+    /// be (0: no bilateral joints, every pivot must be on both surfaces).
+    pub bilateral_reach_m: f64,
     /// How far a constraint's bone end may be from the bone's surface.
     pub anchor_tolerance_m: f64,
     /// How far apart the two joint frames' origins may be in the world at rest.
@@ -221,6 +225,7 @@ impl Default for CheckOptions {
     fn default() -> Self {
         CheckOptions {
             pivot_tolerance_m: 5e-3,
+            bilateral_reach_m: 0.08,
             anchor_tolerance_m: 1e-3,
             joint_frame_tolerance_m: 1e-6,
             joint_rest_tolerance_rad: 1e-6,
@@ -343,6 +348,12 @@ pub struct JointFigures {
     pub parent_distance_m: Option<f64>,
     /// Signed distance of the pivot to the child's surface (negative inside), m.
     pub child_distance_m: Option<f64>,
+    /// For a pivot off a surface: on each side of it (+ and − along the joint's lateral
+    /// line), the smallest distance of a point of that line to both bodies' surfaces (the
+    /// larger of the two), m.
+    pub lateral_distances_m: Option<[f64; 2]>,
+    /// Whether the joint passed as bilateral (both lateral distances within the tolerance).
+    pub bilateral: bool,
 }
 
 /// Measured figures of the soft constraints.
@@ -505,7 +516,7 @@ impl CheckReport {
         }
         for j in &self.joints {
             let mm = |d: Option<f64>| d.map_or("-".to_string(), |d| format!("{:.3} mm", d * 1e3));
-            let _ = writeln!(
+            let _ = write!(
                 s,
                 "  joint {} {:?}: pivot to parent surface {}, to child surface {} (negative: inside)",
                 j.index,
@@ -513,6 +524,20 @@ impl CheckReport {
                 mm(j.parent_distance_m),
                 mm(j.child_distance_m)
             );
+            if let Some([a, b]) = j.lateral_distances_m {
+                let _ = write!(
+                    s,
+                    "; {}: articulations {} and {} from both surfaces",
+                    if j.bilateral {
+                        "bilateral"
+                    } else {
+                        "not bilateral"
+                    },
+                    mm(Some(a)),
+                    mm(Some(b))
+                );
+            }
+            let _ = writeln!(s);
         }
         if let Some(d) = self.constraints.max_distance_m {
             let _ = writeln!(

@@ -35,6 +35,10 @@ struct Cli {
     /// units).
     #[arg(long, value_name = "LEN", default_value = "5mm", value_parser = length)]
     pivot_tolerance: f64,
+    /// How far from the pivot, along the joint's lateral line, a bilateral joint's two
+    /// articulations may be (0mm: no bilateral joints; every pivot on both surfaces).
+    #[arg(long, value_name = "LEN", default_value = "80mm", value_parser = length_or_zero)]
+    bilateral_reach: f64,
     /// How far a soft constraint's bone end may be from the bone's surface.
     #[arg(long, value_name = "LEN", default_value = "1mm", value_parser = length)]
     anchor_tolerance: f64,
@@ -53,6 +57,10 @@ const EXAMPLES: &str = "Examples:
 
 fn length(s: &str) -> Result<f64, String> {
     nape_mesh::quantity::parse_length(s)
+}
+
+fn length_or_zero(s: &str) -> Result<f64, String> {
+    nape_mesh::quantity::parse_length_or_zero(s)
 }
 
 /// Writes `text` to `path` through a temporary file in the same directory.
@@ -79,6 +87,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let options = CheckOptions {
         pivot_tolerance_m: cli.pivot_tolerance,
+        bilateral_reach_m: cli.bilateral_reach,
         anchor_tolerance_m: cli.anchor_tolerance,
         max_listed: cli.max_listed,
         ..CheckOptions::default()

@@ -708,3 +708,106 @@ fn a_model_with_a_body_but_nothing_else_is_checked() {
     assert!(run(&m).ok);
     assert!(run(&Model::default()).ok);
 }
+
+/// The 12 outward triangles of the box `[lo, hi]`, appended to a surface.
+fn add_box(v: &mut Vec<[f64; 3]>, t: &mut Vec<[u32; 3]>, lo: [f64; 3], hi: [f64; 3]) {
+    let base = v.len() as u32;
+    for i in 0..8 {
+        v.push([
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        ]);
+    }
+    for q in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
+        t.push([base + q[0], base + q[1], base + q[2]]);
+        t.push([base + q[0], base + q[2], base + q[3]]);
+    }
+}
+
+/// Two bodies, each a pair of 20 mm boxes centred at x = ±`half_gap` (the child's above
+/// z = 0, the parent's below, touching there), and a ball joint with its pivot at the
+/// origin, between the pairs.
+fn bilateral(half_gap: f64, child_sides: &[f64]) -> Model {
+    let body = |name: &str, sides: &[f64], z: [f64; 2]| {
+        let (mut v, mut t) = (Vec::new(), Vec::new());
+        for &s in sides {
+            add_box(
+                &mut v,
+                &mut t,
+                [s * half_gap - 0.01, -0.01, z[0]],
+                [s * half_gap + 0.01, 0.01, z[1]],
+            );
+        }
+        Body {
+            name: name.into(),
+            role: "bone".into(),
+            motion: Motion::Dynamic,
+            mass: 0.1,
+            com: [0.0; 3],
+            inertia: [1e-5, 1e-5, 1e-5, 0.0, 0.0, 0.0],
+            rest_pose: Pose::IDENTITY,
+            surface_vertices: v,
+            surface_triangles: t,
+        }
+    };
+    Model {
+        bodies: vec![
+            body("lower", &[1.0, -1.0], [-0.02, 0.0]),
+            body("upper", child_sides, [0.0, 0.02]),
+        ],
+        joints: vec![nape_format::Joint {
+            name: "pair".into(),
+            kind: nape_format::JointKind::Ball,
+            parent: 0,
+            child: 1,
+            parent_frame: Pose::IDENTITY,
+            child_frame: Pose::IDENTITY,
+            limits: [[-0.5, 0.5]; 3],
+        }],
+        ..Model::default()
+    }
+}
+
+#[test]
+fn a_bilateral_joint_has_its_articulations_on_both_sides() {
+    // The pivot is 20 mm from both bodies; at x = ±30 mm the line meets both.
+    let m = bilateral(0.03, &[1.0, -1.0]);
+    let r = run(&m);
+    assert!(r.ok, "{}", r.human());
+    let j = &r.joints[0];
+    assert!(j.bilateral);
+    assert!((j.parent_distance_m.expect("measured") - 0.02).abs() < 1e-12);
+    let [a, b] = j.lateral_distances_m.expect("searched");
+    assert!(a < 1e-9 && b < 1e-9, "{a} {b}");
+    // Without the bilateral rule the pivot is simply far from both surfaces.
+    let strict = CheckOptions {
+        bilateral_reach_m: 0.0,
+        ..CheckOptions::default()
+    };
+    let r = check(&m, &strict);
+    assert_eq!(violated(&r), [Invariant::JointPivotSurface]);
+    assert_eq!(
+        r.summary(Invariant::JointPivotSurface)
+            .map(|s| s.violations),
+        Some(2)
+    );
+    // Articulations beyond the reach do not count.
+    let r = run(&bilateral(0.1, &[1.0, -1.0]));
+    assert!(r.violates(Invariant::JointPivotSurface), "{}", r.human());
+    // The child only on one side: the other side has no articulation.
+    let m = bilateral(0.03, &[1.0]);
+    let text = only(&m, &[Invariant::JointPivotSurface]);
+    assert!(
+        text.contains("not the midpoint of two articulations")
+            && text.contains("0.0000 mm (+ side)"),
+        "{text}"
+    );
+}
