@@ -17,4 +17,8 @@
 
 pub mod fem;
 pub mod hill;
+pub mod math;
 pub mod spring;
+pub mod world;
+
+pub use world::{Energy, Integrator, LinearSolver, Options, RuntimeError, StepReport, World};

@@ -12,3 +12,4 @@ mod mass;
 mod oscillator;
 mod patch;
 mod rigid;
+mod world;

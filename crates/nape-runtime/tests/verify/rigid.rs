@@ -49,8 +49,9 @@ proptest! {
         let mut lin = [Vector3::zeros(); 8];
         e.linear_force(&x, &mut lin);
         let linear = relative(&e, &lin);
-        // A rotation by θ moves nodes by about θ × size: the linear force grows with it.
-        if angle > 0.05 {
+        // A rotation by θ moves nodes by about θ × size: the linear force grows with it
+        // (about 0.02 θ on this scale: 9.6e-4 was found at θ = 0.052, so test from 0.1).
+        if angle > 0.1 {
             prop_assert!(linear > 1e-3, "{kind:?} linear {linear:e} at {angle}");
         }
     }

@@ -1,0 +1,2163 @@
+//! The stepper: a baked [`nape_format::Model`] turned into a simulated world.
+//!
+//! # Unknowns
+//! Velocities only; positions follow from them. Every FE node and every simulated skin vertex
+//! is a *particle* with 3 velocity unknowns (world frame); every dynamic rigid body has 6:
+//! the velocity of its centre of mass in the world frame and its angular velocity in its
+//! body frame, so that its mass matrix `diag(m I, I_body)` is constant. Static bodies never
+//! move; kinematic bodies are posed through the joint tree (parent → child) from the
+//! prescribed joint values (the scene's tracks or [`World::set_joint_values`]).
+//!
+//! # Integrator
+//! With `θ = 1/2` (trapezoidal: Newmark γ = 1/2, β = 1/4, the paper) or `θ = 1` (backward
+//! Euler): `M (v₁ − v₀) = h [(1 − θ) f(x₀, v₀) + θ f(x₁, v₁)] + Gᵀ λ` and
+//! `x₁ = x₀ ⊕ h [(1 − θ) v₀ + θ v₁]` (rigid rotations by the exponential map in the body
+//! frame). The gyroscopic torque `−ω × I ω` is evaluated at `ω_θ = (1 − θ) ω₀ + θ ω₁`
+//! (the implicit midpoint for θ = 1/2, which conserves both the energy and the angular
+//! momentum of a free body). Each Newton iteration solves
+//! `[A Gᵀ; G −εI] [Δv; μ] = [R; b − G v]` with `A = M + hθ C + (hθ)² K` (C and K the
+//! damping and stiffness matrices, symmetrised: warped FE stiffness, line tangents with the
+//! geometric term of compressed lines and negative slopes dropped), assembled into a pattern
+//! found once; zero extra iterations is the paper's one linearized solve per step. The first
+//! linearization is at the start-of-step state (forces, stiffness and damping at `x₀, v₀`,
+//! plus the term `−hθ K h v₀` that moves it to the consistent point, as in Baraff & Witkin
+//! 1998); later iterations linearize at the iterate. (Linearizing first at the predicted
+//! `x₀ + h v₀` made trapezoidal ringing of stiff FE bodies grow into a blow-up: measured
+//! on the swung-box test.)
+//!
+//! # Constraints
+//! Joints touching a dynamic body are bilateral rows (ball: 3, the coincident joint-frame
+//! origins; revolute: 5, plus the axis kept perpendicular to the child frame's two
+//! perpendiculars), at the velocity level with Baumgarte stabilisation:
+//! `G v₁ = −ζ C(x₀) / h` (ζ = [`Options::stabilization`]), so a position error decays by
+//! `1 − ζ` per step and drift stays bounded. Joint limits of those joints are unilateral
+//! rows on the Euler-angle rates (the format's X-Y′-Z″ angles; revolute: the angle),
+//! handled by a small active set per step (see [`Options::max_limit_passes`]). Limits of
+//! kinematic joints clamp the prescribed values.
+//!
+//! # Failure
+//! A step that produces NaN, a speed above [`Options::max_speed`], an unconverged Newton or
+//! linear solve, or (optionally) inverted elements returns an error and leaves the world at
+//! the state before the step; energy growth of a closed system (no moving kinematic body, no
+//! activation) beyond a tolerance is flagged in the [`StepReport`].
+
+#![allow(clippy::needless_range_loop)] // index loops over coupled arrays read best here
+
+use std::time::Instant;
+
+use nalgebra::{
+    Isometry3, Matrix3, Matrix3x6, Matrix6, Point3, Translation3, UnitQuaternion, Vector3,
+};
+use nape_format::{Anchor, BindingKind, JointKind, Model, Motion};
+use nape_linalg::{Assembly, Ldlt, LinalgError, gmres};
+
+use crate::fem::{self, Element, ElementEval, Rayleigh, Tangent};
+use crate::hill::PeckMuscle;
+use crate::math::{
+    euler_xyz, euler_xyz_angles, euler_xyz_rate_matrix, exp_map, log_map, perpendiculars, quat,
+    skew, wxyz,
+};
+use crate::spring::{self, Spring};
+
+/// Why a model could not be loaded or a step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RuntimeError {
+    /// The model breaks the format's rules.
+    #[error("invalid model: {0}")]
+    Format(String),
+    /// The model is structurally valid but cannot be simulated.
+    #[error("model cannot be simulated: {0}")]
+    Unsupported(String),
+    /// An FE element's rest shape or material is unusable.
+    #[error("FE body {fe_body} element {element}: {source}")]
+    Element {
+        /// FE body index.
+        fe_body: usize,
+        /// Element index within the body.
+        element: usize,
+        /// What is wrong.
+        source: fem::FemError,
+    },
+    /// An input is out of range (index, NaN, time step).
+    #[error("bad input: {0}")]
+    Input(String),
+    /// The linear solver failed.
+    #[error("linear solve failed: {0}")]
+    Linear(#[from] LinalgError),
+    /// The iterative linear solve did not reach its tolerance even after refactorizing.
+    #[error("linear solve did not converge (relative residual {residual:e})")]
+    LinearNotConverged {
+        /// The relative residual reached.
+        residual: f64,
+    },
+    /// Newton iterations did not converge.
+    #[error("Newton iterations did not converge in {iterations} (last update {update:e} m)")]
+    NewtonNotConverged {
+        /// Iterations made.
+        iterations: usize,
+        /// Largest position update of the last iteration, m.
+        update: f64,
+    },
+    /// The state became NaN or infinite.
+    #[error("state is not finite after the step")]
+    NonFinite,
+    /// A speed above the limit: the simulation is blowing up.
+    #[error("speed {speed:e} m/s exceeds the limit {limit:e} m/s: the step is unstable")]
+    Exploded {
+        /// The largest speed found.
+        speed: f64,
+        /// The limit ([`Options::max_speed`]).
+        limit: f64,
+    },
+    /// Elements inverted and [`Options::fail_on_inversion`] is set.
+    #[error("{count} FE elements inverted")]
+    InvertedElements {
+        /// How many.
+        count: usize,
+    },
+}
+
+/// The time integrator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Newmark γ = 1/2, β = 1/4 (trapezoidal; the paper): second order, no numerical
+    /// damping, rings on stiff nonlinear systems.
+    Trapezoidal,
+    /// Backward Euler: first order, numerically dissipative, robust.
+    BackwardEuler,
+}
+
+impl Integrator {
+    fn theta(self) -> f64 {
+        match self {
+            Integrator::Trapezoidal => 0.5,
+            Integrator::BackwardEuler => 1.0,
+        }
+    }
+}
+
+/// How the KKT system of each Newton iteration is solved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LinearSolver {
+    /// A fresh numeric `L D Lᵀ` every solve (symbolic part reused).
+    Direct,
+    /// The factorization is kept and used as the preconditioner of GMRES; it is refreshed
+    /// every `refactor_every` steps, and whenever GMRES needs more than `max_iterations`.
+    StaleFactor {
+        /// Steps between refactorizations (1: every step).
+        refactor_every: usize,
+        /// GMRES iteration budget before the factorization is refreshed.
+        max_iterations: usize,
+        /// Relative residual at which GMRES stops.
+        tolerance: f64,
+    },
+}
+
+/// Stepping options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// The integrator.
+    pub integrator: Integrator,
+    /// Extra Newton iterations after the first linearized solve (0: the paper's one
+    /// linearized solve per step).
+    pub newton_iterations: usize,
+    /// Newton stops when the largest position update `hθ |Δv|` is below this, m.
+    pub newton_tolerance: f64,
+    /// Whether running out of Newton iterations is an error (else the last iterate is kept).
+    pub fail_on_newton: bool,
+    /// The linear solver strategy.
+    pub linear_solver: LinearSolver,
+    /// Baumgarte factor ζ of the joint rows (0: velocity level only, 1: full correction).
+    pub stabilization: f64,
+    /// Gravity, m/s²; `None` takes the scene's (zero without a scene).
+    pub gravity: Option<[f64; 3]>,
+    /// Speed above which a step is reported as exploding, m/s.
+    pub max_speed: f64,
+    /// Whether an inverted FE element fails the step (else it is counted in the report).
+    pub fail_on_inversion: bool,
+    /// Active-set passes for joint limits per Newton iteration.
+    pub max_limit_passes: usize,
+    /// Project the positions back onto the joint constraints after every step (one more
+    /// solve with the step's factorization).
+    pub post_stabilization: bool,
+    /// Evaluate forces and energy at the end of every step (the energy check, the reported
+    /// spring forces and the trapezoidal start-of-step force all use it).
+    pub end_of_step_evaluation: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            integrator: Integrator::Trapezoidal,
+            newton_iterations: 0,
+            newton_tolerance: 1e-7,
+            fail_on_newton: false,
+            linear_solver: LinearSolver::Direct,
+            stabilization: 0.2,
+            gravity: None,
+            max_speed: 100.0,
+            fail_on_inversion: false,
+            max_limit_passes: 4,
+            post_stabilization: true,
+            end_of_step_evaluation: true,
+        }
+    }
+}
+
+/// Kinetic and potential energy, J.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    /// `½ vᵀ M v`.
+    pub kinetic: f64,
+    /// Springs, FE strain energy and gravity (actuators are not conservative and are left
+    /// out).
+    pub potential: f64,
+}
+
+impl Energy {
+    /// Kinetic plus potential.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential
+    }
+}
+
+/// What a step did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// Simulated time after the step, s.
+    pub time: f64,
+    /// Linearized solves made (1 + Newton iterations).
+    pub solves: usize,
+    /// Largest position update of the last Newton iteration, m.
+    pub newton_update: f64,
+    /// GMRES iterations over the step.
+    pub linear_iterations: usize,
+    /// Numeric factorizations over the step.
+    pub factorizations: usize,
+    /// Joint-limit rows active at the end of the step.
+    pub active_limits: usize,
+    /// Largest joint position error before the step, m.
+    pub joint_error: f64,
+    /// FE elements inverted (det F ≤ 0) at the last evaluation.
+    pub inverted_elements: usize,
+    /// Energy at the end of the step (when evaluated, else at the last evaluation).
+    pub energy: Energy,
+    /// For a closed system: the energy gained over the step beyond the tolerance, J
+    /// (`None`: no growth, or not a closed system).
+    pub energy_growth: Option<f64>,
+    /// Seconds spent evaluating forces and assembling.
+    pub assemble_seconds: f64,
+    /// Seconds spent in numeric factorizations.
+    pub factor_seconds: f64,
+    /// Seconds spent in the linear solves (GMRES and triangular solves).
+    pub solve_seconds: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Point {
+    Fixed(Vector3<f64>),
+    /// A point of a rigid body, relative to its centre of mass, body frame.
+    Body {
+        body: usize,
+        r: Vector3<f64>,
+    },
+    Particles {
+        n: usize,
+        idx: [u32; fem::MAX_NODES],
+        w: [f64; fem::MAX_NODES],
+    },
+}
+
+#[derive(Clone, Debug)]
+struct Rigid {
+    motion: Motion,
+    mass: f64,
+    inertia: Matrix3<f64>,
+    com_local: Vector3<f64>,
+    pos: Vector3<f64>,
+    rot: UnitQuaternion<f64>,
+    v: Vector3<f64>,
+    w: Vector3<f64>,
+    dof: Option<usize>,
+}
+
+impl Rigid {
+    fn point(&self, r: &Vector3<f64>) -> Vector3<f64> {
+        self.pos + self.rot * r
+    }
+    fn point_velocity(&self, r: &Vector3<f64>) -> Vector3<f64> {
+        self.v + self.rot * self.w.cross(r)
+    }
+    fn origin_pose(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::from(self.pos - self.rot * self.com_local),
+            self.rot,
+        )
+    }
+    fn set_origin_pose(&mut self, pose: &Isometry3<f64>) {
+        self.rot = pose.rotation;
+        self.pos = pose.translation.vector + pose.rotation * self.com_local;
+    }
+}
+
+#[derive(Clone, Debug)]
+struct FeElem {
+    element: Element,
+    nodes: [u32; fem::MAX_NODES],
+    rayleigh: Rayleigh,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Line {
+    a: usize,
+    b: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    dof: usize,
+    cols: usize,
+    j: Matrix3x6<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum LimitState {
+    Inactive,
+    Lower,
+    Upper,
+}
+
+/// One constraint row: up to two bodies, 6 coefficients each (linear world, angular body).
+#[derive(Clone, Debug)]
+struct Row {
+    /// (body, dof base) of the dynamic sides.
+    sides: [Option<(usize, usize)>; 2],
+    /// Value slots of the 6 columns of each side, and of the diagonal.
+    slots: [[usize; 6]; 2],
+    diag: usize,
+    g: [[f64; 6]; 2],
+    rhs: f64,
+    active: bool,
+}
+
+#[derive(Clone, Debug)]
+struct Limit {
+    joint: usize,
+    dof: usize,
+    row: usize,
+    state: LimitState,
+    angle: f64,
+    target_low: f64,
+    target_high: f64,
+}
+
+#[derive(Clone, Debug)]
+struct JointData {
+    kind: JointKind,
+    parent: usize,
+    child: usize,
+    parent_frame: Isometry3<f64>,
+    child_frame: Isometry3<f64>,
+    limits: [[f64; 2]; 3],
+    /// First bilateral row, if the joint touches a dynamic body.
+    first_row: Option<usize>,
+}
+
+/// A joint track's keyframe times and values.
+type JointKeys = (Vec<f64>, Vec<[f64; 3]>);
+
+/// A simulated world built from a baked model.
+pub struct World {
+    options: Options,
+    gravity: Vector3<f64>,
+    time: f64,
+    // particles
+    x: Vec<Vector3<f64>>,
+    v: Vec<Vector3<f64>>,
+    mass: Vec<f64>,
+    x0: Vec<Vector3<f64>>,
+    v0: Vec<Vector3<f64>>,
+    fe_node_offsets: Vec<usize>,
+    elements: Vec<FeElem>,
+    // bodies
+    bodies: Vec<Rigid>,
+    bodies0: Vec<Rigid>,
+    joints: Vec<JointData>,
+    /// Joints driving kinematic children, in tree order.
+    drive_order: Vec<usize>,
+    joint_override: Vec<Option<[f64; 3]>>,
+    joint_tracks: Vec<Option<JointKeys>>,
+    // lines
+    points: Vec<Point>,
+    springs: Vec<(Line, Spring)>,
+    spring_tension: Vec<f64>,
+    actuators: Vec<(Line, PeckMuscle)>,
+    actuator_tension: Vec<f64>,
+    activation: Vec<f64>,
+    activation_override: Vec<Option<f64>>,
+    activation_tracks: Vec<Option<(Vec<f64>, Vec<f64>)>>,
+    skin_points: Vec<usize>,
+    // system
+    ndof: usize,
+    rows: Vec<Row>,
+    limits: Vec<Limit>,
+    asm: Option<Assembly>,
+    ldlt: Option<Ldlt>,
+    steps_since_factor: usize,
+    force: Vec<f64>,
+    force0: Vec<f64>,
+    force0_valid: bool,
+    kd: Vec<f64>,
+    energy: Energy,
+    inverted: usize,
+    eval_scratch: ElementEval,
+    terms: Vec<Term>,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("time", &self.time)
+            .field("particles", &self.x.len())
+            .field("bodies", &self.bodies.len())
+            .field("dofs", &self.ndof)
+            .field("constraint_rows", &self.rows.len())
+            .finish()
+    }
+}
+
+fn v3(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+fn iso(p: &nape_format::Pose) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(v3(p.translation)), quat(p.rotation))
+}
+
+fn interpolate<T: Copy>(times: &[f64], values: &[T], t: f64, lerp: impl Fn(T, T, f64) -> T) -> T {
+    if t <= times[0] {
+        return values[0];
+    }
+    let last = times.len() - 1;
+    if t >= times[last] {
+        return values[last];
+    }
+    let k = times.partition_point(|&tk| tk <= t);
+    let (t0, t1) = (times[k - 1], times[k]);
+    lerp(values[k - 1], values[k], (t - t0) / (t1 - t0))
+}
+
+impl World {
+    /// Builds the world at time 0 in the rest pose (kinematic bodies posed from the joint
+    /// values at t = 0) with the given options.
+    pub fn new(model: &Model, options: Options) -> Result<World, RuntimeError> {
+        model
+            .validate()
+            .map_err(|e| RuntimeError::Format(e.to_string()))?;
+        let unsupported = |s: String| Err(RuntimeError::Unsupported(s));
+
+        // Particles: FE nodes, then simulated skin vertices.
+        let mut x = Vec::new();
+        let mut mass = Vec::new();
+        let mut fe_node_offsets = Vec::new();
+        for (f, fe) in model.fe_bodies.iter().enumerate() {
+            fe_node_offsets.push(x.len());
+            for (i, (p, &m)) in fe.nodes.iter().zip(&fe.node_masses).enumerate() {
+                if m.is_nan() || m <= 0.0 {
+                    return unsupported(format!(
+                        "FE body {f} node {i} has mass {m} (must be positive)"
+                    ));
+                }
+                x.push(v3(*p));
+                mass.push(m);
+            }
+        }
+        let mut elements = Vec::new();
+        for (f, fe) in model.fe_bodies.iter().enumerate() {
+            let material = fem::Material {
+                youngs_modulus: fe.material.youngs_modulus,
+                poisson_ratio: fe.material.poisson_ratio,
+                density: fe.material.density,
+            };
+            let rayleigh = Rayleigh {
+                alpha: fe.material.rayleigh_alpha,
+                beta: fe.material.rayleigh_beta,
+            };
+            let offsets = fe.connectivity_offsets();
+            for (e, kind) in fe.element_kinds.iter().enumerate() {
+                let conn = &fe.connectivity[offsets[e]..offsets[e + 1]];
+                let rest: Vec<Point3<f64>> = conn
+                    .iter()
+                    .map(|&i| Point3::from(v3(fe.nodes[i as usize])))
+                    .collect();
+                let kind = fem::ElementKind::from_vtk_type(kind.tag())
+                    .ok_or_else(|| RuntimeError::Unsupported(format!("element kind {kind:?}")))?;
+                let element = Element::new(kind, &rest, &material).map_err(|source| {
+                    RuntimeError::Element {
+                        fe_body: f,
+                        element: e,
+                        source,
+                    }
+                })?;
+                let mut nodes = [0u32; fem::MAX_NODES];
+                for (k, &i) in conn.iter().enumerate() {
+                    nodes[k] = (fe_node_offsets[f] + i as usize) as u32;
+                }
+                let mut sorted = conn.to_vec();
+                sorted.sort_unstable();
+                sorted.dedup();
+                if sorted.len() != conn.len() {
+                    return unsupported(format!("FE body {f} element {e} repeats a node"));
+                }
+                elements.push(FeElem {
+                    element,
+                    nodes,
+                    rayleigh,
+                });
+            }
+        }
+        fe_node_offsets.push(x.len());
+        let skin = &model.skin;
+        let mut skin_particle = vec![None; skin.vertices.len()];
+        for (i, b) in skin.bindings.iter().enumerate() {
+            if b.kind != BindingKind::Static {
+                let m = skin.vertex_masses[i];
+                if m.is_nan() || m <= 0.0 {
+                    return unsupported(format!("simulated skin vertex {i} has mass {m}"));
+                }
+                skin_particle[i] = Some(x.len());
+                x.push(v3(skin.vertices[i]));
+                mass.push(m);
+            }
+        }
+        let np = x.len();
+
+        // Rigid bodies.
+        let mut ndof = 3 * np;
+        let mut bodies = Vec::new();
+        for (b, body) in model.bodies.iter().enumerate() {
+            let [xx, yy, zz, xy, xz, yz] = body.inertia;
+            let inertia = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
+            let dof = if body.motion == Motion::Dynamic {
+                if body.mass.is_nan() || body.mass <= 0.0 {
+                    return unsupported(format!("dynamic body {b} has mass {}", body.mass));
+                }
+                if inertia.cholesky().is_none() {
+                    return unsupported(format!("dynamic body {b}: inertia not positive definite"));
+                }
+                let d = ndof;
+                ndof += 6;
+                Some(d)
+            } else {
+                None
+            };
+            let com_local = v3(body.com);
+            let mut rigid = Rigid {
+                motion: body.motion,
+                mass: body.mass,
+                inertia,
+                com_local,
+                pos: Vector3::zeros(),
+                rot: UnitQuaternion::identity(),
+                v: Vector3::zeros(),
+                w: Vector3::zeros(),
+                dof,
+            };
+            rigid.set_origin_pose(&iso(&body.rest_pose));
+            bodies.push(rigid);
+        }
+
+        // Points (anchors), then the static skin vertices' carriers.
+        let mut points = Vec::new();
+        for (k, a) in model.anchors.iter().enumerate() {
+            let p = match a {
+                Anchor::World { point } => Point::Fixed(v3(*point)),
+                Anchor::Rigid { body, point } => {
+                    let b = *body as usize;
+                    Point::Body {
+                        body: b,
+                        r: v3(*point) - bodies[b].com_local,
+                    }
+                }
+                Anchor::FeElement {
+                    fe_body,
+                    element,
+                    weights,
+                } => {
+                    let f = *fe_body as usize;
+                    let fe = &model.fe_bodies[f];
+                    let offsets = fe.connectivity_offsets();
+                    let e = *element as usize;
+                    let conn = &fe.connectivity[offsets[e]..offsets[e + 1]];
+                    let mut idx = [0u32; fem::MAX_NODES];
+                    for (i, &c) in conn.iter().enumerate() {
+                        idx[i] = (fe_node_offsets[f] + c as usize) as u32;
+                    }
+                    Point::Particles {
+                        n: conn.len(),
+                        idx,
+                        w: *weights,
+                    }
+                }
+                Anchor::FeNode { fe_body, node } => {
+                    let mut idx = [0u32; fem::MAX_NODES];
+                    let mut w = [0.0; fem::MAX_NODES];
+                    idx[0] = (fe_node_offsets[*fe_body as usize] + *node as usize) as u32;
+                    w[0] = 1.0;
+                    Point::Particles { n: 1, idx, w }
+                }
+                Anchor::SkinVertex { vertex } => {
+                    let v = *vertex as usize;
+                    match skin_particle[v] {
+                        Some(pi) => {
+                            let mut idx = [0u32; fem::MAX_NODES];
+                            let mut w = [0.0; fem::MAX_NODES];
+                            idx[0] = pi as u32;
+                            w[0] = 1.0;
+                            Point::Particles { n: 1, idx, w }
+                        }
+                        None => Self::carried(model, &bodies, v).ok_or_else(|| {
+                            RuntimeError::Unsupported(format!(
+                                "anchor {k}: static skin vertex {v} has no rigid or world carrier"
+                            ))
+                        })?,
+                    }
+                }
+            };
+            points.push(p);
+        }
+        let mut skin_points = Vec::with_capacity(skin.vertices.len());
+        for (v, sp) in skin_particle.iter().enumerate() {
+            let p = match sp {
+                Some(pi) => {
+                    let mut idx = [0u32; fem::MAX_NODES];
+                    let mut w = [0.0; fem::MAX_NODES];
+                    idx[0] = *pi as u32;
+                    w[0] = 1.0;
+                    Point::Particles { n: 1, idx, w }
+                }
+                None => Self::carried(model, &bodies, v).ok_or_else(|| {
+                    RuntimeError::Unsupported(format!(
+                        "static skin vertex {v} has no rigid or world carrier"
+                    ))
+                })?,
+            };
+            skin_points.push(points.len());
+            points.push(p);
+        }
+
+        let springs: Vec<(Line, Spring)> = (0..model.springs.len())
+            .map(|s| {
+                let [a, b] = model.springs.anchors[s];
+                let (k, d, l0) = (
+                    model.springs.k[s],
+                    model.springs.d[s],
+                    model.springs.rest_length[s],
+                );
+                // Strain-rate damping needs a rest length; a zero-length soft constraint
+                // damps the lengthening rate with d in N·s/m.
+                let spring =
+                    Spring::strain_rate_damped(k, d, l0).unwrap_or_else(|| Spring::new(k, d, 0.0));
+                (
+                    Line {
+                        a: a as usize,
+                        b: b as usize,
+                    },
+                    spring,
+                )
+            })
+            .collect();
+        let mut actuators = Vec::new();
+        for (i, a) in model.actuators.iter().enumerate() {
+            let muscle = PeckMuscle {
+                max_force: a.f_o,
+                optimal_length: a.l_o,
+                max_length: a.l_max,
+                tendon_ratio: a.tendon_ratio,
+                passive_fraction: a.gamma,
+                damping: a.d_m,
+            };
+            muscle
+                .validate()
+                .map_err(|e| RuntimeError::Unsupported(format!("actuator {i}: {e}")))?;
+            actuators.push((
+                Line {
+                    a: a.anchors[0] as usize,
+                    b: a.anchors[1] as usize,
+                },
+                muscle,
+            ));
+        }
+
+        // Joints: the driving tree for kinematic children, rows for dynamic ones.
+        let mut joints = Vec::new();
+        let mut rows = Vec::new();
+        let mut limits = Vec::new();
+        let mut driven_by = vec![None; bodies.len()];
+        for (j, joint) in model.joints.iter().enumerate() {
+            let (p, c) = (joint.parent as usize, joint.child as usize);
+            let touches_dynamic =
+                bodies[p].motion == Motion::Dynamic || bodies[c].motion == Motion::Dynamic;
+            let mut first_row = None;
+            if bodies[c].motion == Motion::Kinematic {
+                if driven_by[c].is_some() {
+                    return unsupported(format!("kinematic body {c} is the child of two joints"));
+                }
+                driven_by[c] = Some(j);
+            }
+            if touches_dynamic && bodies[c].motion != Motion::Kinematic {
+                first_row = Some(rows.len());
+                let count = match joint.kind {
+                    JointKind::Ball => 3,
+                    JointKind::Revolute { .. } => 5,
+                };
+                for _ in 0..count {
+                    rows.push(Self::new_row(&bodies, p, c));
+                }
+                for dof in 0..joint.kind.dofs() {
+                    let [lo, hi] = joint.limits[dof];
+                    if lo.is_finite() || hi.is_finite() {
+                        limits.push(Limit {
+                            joint: j,
+                            dof,
+                            row: rows.len(),
+                            state: LimitState::Inactive,
+                            angle: 0.0,
+                            target_low: 0.0,
+                            target_high: 0.0,
+                        });
+                        rows.push(Self::new_row(&bodies, p, c));
+                    }
+                }
+            }
+            joints.push(JointData {
+                kind: joint.kind,
+                parent: p,
+                child: c,
+                parent_frame: iso(&joint.parent_frame),
+                child_frame: iso(&joint.child_frame),
+                limits: joint.limits,
+                first_row,
+            });
+        }
+        // Tree order: a driven body after its parent is posed.
+        let mut posed: Vec<bool> = driven_by.iter().map(|d| d.is_none()).collect();
+        let mut drive_order = Vec::new();
+        loop {
+            let mut progress = false;
+            for (c, d) in driven_by.iter().enumerate() {
+                if let Some(j) = *d
+                    && !posed[c]
+                    && posed[joints[j].parent]
+                {
+                    posed[c] = true;
+                    drive_order.push(j);
+                    progress = true;
+                }
+            }
+            if !progress {
+                break;
+            }
+        }
+        if let Some(c) = posed.iter().position(|p| !p) {
+            return unsupported(format!(
+                "kinematic body {c} is driven through a cycle of joints"
+            ));
+        }
+
+        let scene = model.scene.as_ref();
+        let gravity = v3(options
+            .gravity
+            .or(scene.map(|s| s.gravity))
+            .unwrap_or([0.0; 3]));
+        let mut joint_tracks = vec![None; joints.len()];
+        let mut activation_tracks = vec![None; actuators.len()];
+        if let Some(s) = scene {
+            for t in &s.joint_tracks {
+                joint_tracks[t.joint as usize] = Some((t.times.clone(), t.values.clone()));
+            }
+            for t in &s.activation_tracks {
+                activation_tracks[t.actuator as usize] = Some((t.times.clone(), t.values.clone()));
+            }
+        }
+        let nrows = rows.len();
+        let mut world = World {
+            options,
+            gravity,
+            time: 0.0,
+            v: vec![Vector3::zeros(); np],
+            x0: x.clone(),
+            v0: vec![Vector3::zeros(); np],
+            x,
+            mass,
+            fe_node_offsets,
+            elements,
+            bodies0: bodies.clone(),
+            bodies,
+            drive_order,
+            joint_override: vec![None; joints.len()],
+            joints,
+            joint_tracks,
+            points,
+            spring_tension: vec![0.0; springs.len()],
+            springs,
+            actuator_tension: vec![0.0; actuators.len()],
+            activation: vec![0.0; actuators.len()],
+            activation_override: vec![None; actuators.len()],
+            activation_tracks,
+            actuators,
+            skin_points,
+            ndof,
+            rows,
+            limits,
+            asm: None,
+            ldlt: None,
+            steps_since_factor: 0,
+            force: vec![0.0; ndof],
+            force0: vec![0.0; ndof],
+            force0_valid: false,
+            kd: vec![0.0; ndof],
+            energy: Energy::default(),
+            inverted: 0,
+            eval_scratch: ElementEval::default(),
+            terms: Vec::new(),
+        };
+        world.pose_kinematic(0.0, None);
+        world.update_activations(0.0);
+        world.bodies0 = world.bodies.clone();
+
+        // The pattern: one collecting pass of the assembly, then the constraint rows.
+        let n = ndof + nrows;
+        if n > 0 {
+            let mut asm = Assembly::collect(n);
+            world.evaluate(Some((&mut asm, 1.0)), false, None);
+            for (r, row) in world.rows.iter().enumerate() {
+                for side in row.sides.iter().flatten() {
+                    for c in 0..6 {
+                        asm.add(ndof + r, side.1 + c, 0.0);
+                    }
+                }
+                asm.add(ndof + r, ndof + r, 0.0);
+            }
+            asm.finish_pattern();
+            let m = asm.matrix();
+            for (r, row) in world.rows.iter_mut().enumerate() {
+                for (s, side) in row.sides.iter().enumerate() {
+                    if let Some((_, dof)) = side {
+                        for c in 0..6 {
+                            row.slots[s][c] = m.slot(ndof + r, dof + c).unwrap_or(usize::MAX);
+                        }
+                    }
+                }
+                row.diag = m.slot(ndof + r, ndof + r).unwrap_or(usize::MAX);
+            }
+            let signs = (0..n).map(|i| if i < ndof { 1 } else { -1 }).collect();
+            world.ldlt = Some(Ldlt::new(m, Some(signs))?);
+            world.asm = Some(asm);
+        }
+        world.evaluate(None, true, None);
+        world.force0_valid = true;
+        world.force0.copy_from_slice(&world.force);
+        Ok(world)
+    }
+
+    fn new_row(bodies: &[Rigid], p: usize, c: usize) -> Row {
+        let side = |b: usize| bodies[b].dof.map(|d| (b, d));
+        Row {
+            sides: [side(p), side(c)],
+            slots: [[usize::MAX; 6]; 2],
+            diag: usize::MAX,
+            g: [[0.0; 6]; 2],
+            rhs: 0.0,
+            active: false,
+        }
+    }
+
+    /// The point that carries static skin vertex `v`: fixed in its carrier's frame.
+    fn carried(model: &Model, bodies: &[Rigid], v: usize) -> Option<Point> {
+        let rest = v3(model.skin.vertices[v]);
+        match model.anchors.get(model.skin.bindings[v].anchor as usize)? {
+            Anchor::World { .. } => Some(Point::Fixed(rest)),
+            Anchor::Rigid { body, .. } => {
+                let b = &bodies[*body as usize];
+                Some(Point::Body {
+                    body: *body as usize,
+                    r: b.rot.inverse() * (rest - b.pos),
+                })
+            }
+            _ => None,
+        }
+    }
+
+    // ---------------------------------------------------------------- inputs
+
+    /// Prescribes the values of joint `joint` (rad; the limits' parameterisation), overriding
+    /// the scene's track from now on. Only joints with a kinematic child are driven.
+    pub fn set_joint_values(&mut self, joint: usize, values: [f64; 3]) -> Result<(), RuntimeError> {
+        if joint >= self.joints.len() || values.iter().any(|v| !v.is_finite()) {
+            return Err(RuntimeError::Input(format!(
+                "joint {joint} values {values:?} (joints: {})",
+                self.joints.len()
+            )));
+        }
+        self.joint_override[joint] = Some(values);
+        Ok(())
+    }
+
+    /// Returns joint `joint` to its scene track (or to zero without one).
+    pub fn clear_joint_values(&mut self, joint: usize) {
+        if let Some(o) = self.joint_override.get_mut(joint) {
+            *o = None;
+        }
+    }
+
+    /// Sets the activation of actuator `actuator` (0 to 1), overriding the scene's track.
+    pub fn set_activation(&mut self, actuator: usize, activation: f64) -> Result<(), RuntimeError> {
+        if actuator >= self.actuators.len() || !(0.0..=1.0).contains(&activation) {
+            return Err(RuntimeError::Input(format!(
+                "actuator {actuator} activation {activation} (actuators: {}, range [0, 1])",
+                self.actuators.len()
+            )));
+        }
+        self.activation_override[actuator] = Some(activation);
+        self.activation[actuator] = activation;
+        self.force0_valid = false;
+        Ok(())
+    }
+
+    /// Sets the velocity of every particle and dynamic body to zero.
+    pub fn zero_velocities(&mut self) {
+        self.v.iter_mut().for_each(|v| *v = Vector3::zeros());
+        for b in &mut self.bodies {
+            if b.motion == Motion::Dynamic {
+                b.v = Vector3::zeros();
+                b.w = Vector3::zeros();
+            }
+        }
+        self.force0_valid = false;
+    }
+
+    /// Sets the state of dynamic body `body`: centre-of-mass velocity (world) and angular
+    /// velocity (body frame).
+    pub fn set_body_velocity(
+        &mut self,
+        body: usize,
+        linear: [f64; 3],
+        angular_body: [f64; 3],
+    ) -> Result<(), RuntimeError> {
+        match self.bodies.get_mut(body) {
+            Some(b) if b.motion == Motion::Dynamic => {
+                b.v = v3(linear);
+                b.w = v3(angular_body);
+                self.force0_valid = false;
+                Ok(())
+            }
+            _ => Err(RuntimeError::Input(format!(
+                "body {body} is not a dynamic body"
+            ))),
+        }
+    }
+
+    /// Sets the velocity of particle `particle` (FE nodes first, then simulated skin
+    /// vertices), m/s.
+    pub fn set_particle_velocity(
+        &mut self,
+        particle: usize,
+        v: [f64; 3],
+    ) -> Result<(), RuntimeError> {
+        match self.v.get_mut(particle) {
+            Some(p) => {
+                *p = v3(v);
+                self.force0_valid = false;
+                Ok(())
+            }
+            None => Err(RuntimeError::Input(format!("no particle {particle}"))),
+        }
+    }
+
+    /// Sets the position of particle `particle`, m.
+    pub fn set_particle_position(
+        &mut self,
+        particle: usize,
+        x: [f64; 3],
+    ) -> Result<(), RuntimeError> {
+        match self.x.get_mut(particle) {
+            Some(p) => {
+                *p = v3(x);
+                self.force0_valid = false;
+                Ok(())
+            }
+            None => Err(RuntimeError::Input(format!("no particle {particle}"))),
+        }
+    }
+
+    // ---------------------------------------------------------------- state
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The options.
+    pub fn options(&self) -> &Options {
+        &self.options
+    }
+
+    /// Velocity unknowns (3 per particle, 6 per dynamic body).
+    pub fn dofs(&self) -> usize {
+        self.ndof
+    }
+
+    /// Constraint rows of the KKT system (bilateral joint rows and limit rows).
+    pub fn constraint_rows(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Entries of the KKT matrix's lower triangle and of its `L D Lᵀ` factor.
+    pub fn system_size(&self) -> (usize, usize) {
+        (
+            self.asm.as_ref().map_or(0, |a| a.matrix().nnz()),
+            self.ldlt.as_ref().map_or(0, |l| l.factor_nnz()),
+        )
+    }
+
+    /// Number of particles (FE nodes, then simulated skin vertices).
+    pub fn particle_count(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Particle positions, m.
+    pub fn particle_positions(&self) -> &[Vector3<f64>] {
+        &self.x
+    }
+
+    /// Particle velocities, m/s.
+    pub fn particle_velocities(&self) -> &[Vector3<f64>] {
+        &self.v
+    }
+
+    /// Node positions of FE body `fe_body`, m.
+    pub fn fe_nodes(&self, fe_body: usize) -> &[Vector3<f64>] {
+        &self.x[self.fe_node_offsets[fe_body]..self.fe_node_offsets[fe_body + 1]]
+    }
+
+    /// Every skin vertex position (simulated ones and those carried by bodies), m.
+    pub fn skin_positions(&self, out: &mut Vec<[f64; 3]>) {
+        out.clear();
+        out.extend(self.skin_points.iter().map(|&p| {
+            let x = self.point_position(&self.points[p]);
+            [x.x, x.y, x.z]
+        }));
+    }
+
+    /// The pose of body `body`'s frame in the world.
+    pub fn body_pose(&self, body: usize) -> nape_format::Pose {
+        let p = self.bodies[body].origin_pose();
+        nape_format::Pose {
+            translation: p.translation.vector.into(),
+            rotation: wxyz(&p.rotation),
+        }
+    }
+
+    /// Body `body`'s centre-of-mass velocity (world) and angular velocity (body frame).
+    pub fn body_velocity(&self, body: usize) -> ([f64; 3], [f64; 3]) {
+        let b = &self.bodies[body];
+        (b.v.into(), b.w.into())
+    }
+
+    /// Angular momentum of body `body` about its centre of mass, world frame.
+    pub fn body_angular_momentum(&self, body: usize) -> [f64; 3] {
+        let b = &self.bodies[body];
+        (b.rot * (b.inertia * b.w)).into()
+    }
+
+    /// The position of an anchor of the model, m.
+    pub fn anchor_position(&self, anchor: usize) -> [f64; 3] {
+        self.point_position(&self.points[anchor]).into()
+    }
+
+    /// Spring tensions at the last evaluation, N (positive pulls the ends together).
+    pub fn spring_forces(&self) -> &[f64] {
+        &self.spring_tension
+    }
+
+    /// Actuator tensions at the last evaluation, N.
+    pub fn actuator_forces(&self) -> &[f64] {
+        &self.actuator_tension
+    }
+
+    /// The current activations.
+    pub fn activations(&self) -> &[f64] {
+        &self.activation
+    }
+
+    /// Energy at the last evaluation.
+    pub fn energy(&self) -> Energy {
+        self.energy
+    }
+
+    /// Joint position error (distance of the two joint-frame origins) of joint `joint`, m.
+    pub fn joint_error(&self, joint: usize) -> f64 {
+        let j = &self.joints[joint];
+        let (pp, _) = self.joint_frame(j, true);
+        let (pc, _) = self.joint_frame(j, false);
+        (pp - pc).norm()
+    }
+
+    /// The joint's angles now (X-Y′-Z″ Euler angles; revolute: `[angle, 0, 0]`), rad.
+    pub fn joint_angles(&self, joint: usize) -> [f64; 3] {
+        let j = &self.joints[joint];
+        let (_, qp) = self.joint_frame(j, true);
+        let (_, qc) = self.joint_frame(j, false);
+        let rel = qp.inverse() * qc;
+        match j.kind {
+            JointKind::Ball => euler_xyz_angles(rel.to_rotation_matrix().matrix()),
+            JointKind::Revolute { axis } => [revolute_angle(&rel, &v3(axis)), 0.0, 0.0],
+        }
+    }
+
+    // ---------------------------------------------------------------- internals
+
+    fn point_position(&self, p: &Point) -> Vector3<f64> {
+        match p {
+            Point::Fixed(x) => *x,
+            Point::Body { body, r } => self.bodies[*body].point(r),
+            Point::Particles { n, idx, w } => {
+                let mut s = Vector3::zeros();
+                for k in 0..*n {
+                    s += self.x[idx[k] as usize] * w[k];
+                }
+                s
+            }
+        }
+    }
+
+    fn point_velocity(&self, p: &Point) -> Vector3<f64> {
+        match p {
+            Point::Fixed(_) => Vector3::zeros(),
+            Point::Body { body, r } => self.bodies[*body].point_velocity(r),
+            Point::Particles { n, idx, w } => {
+                let mut s = Vector3::zeros();
+                for k in 0..*n {
+                    s += self.v[idx[k] as usize] * w[k];
+                }
+                s
+            }
+        }
+    }
+
+    /// Joint frame origin and orientation in the world on the parent (or child) side.
+    fn joint_frame(&self, j: &JointData, parent: bool) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let (b, f) = if parent {
+            (&self.bodies[j.parent], &j.parent_frame)
+        } else {
+            (&self.bodies[j.child], &j.child_frame)
+        };
+        let pose = b.origin_pose() * f;
+        (pose.translation.vector, pose.rotation)
+    }
+
+    fn joint_values(&self, j: usize, t: f64) -> [f64; 3] {
+        let mut v = self.joint_override[j].unwrap_or_else(|| {
+            self.joint_tracks[j]
+                .as_ref()
+                .map_or([0.0; 3], |(times, values)| {
+                    interpolate(times, values, t, |a, b, s| {
+                        [
+                            a[0] + (b[0] - a[0]) * s,
+                            a[1] + (b[1] - a[1]) * s,
+                            a[2] + (b[2] - a[2]) * s,
+                        ]
+                    })
+                })
+        });
+        let joint = &self.joints[j];
+        for (d, value) in v.iter_mut().enumerate().take(joint.kind.dofs()) {
+            let [lo, hi] = joint.limits[d];
+            *value = value.clamp(lo.min(hi), hi.max(lo));
+        }
+        v
+    }
+
+    /// Poses the kinematic bodies at time `t`; with `h`, sets their velocities to the
+    /// finite difference from the current poses over `h`.
+    fn pose_kinematic(&mut self, t: f64, h: Option<f64>) {
+        for k in 0..self.drive_order.len() {
+            let j = self.drive_order[k];
+            let values = self.joint_values(j, t);
+            let joint = &self.joints[j];
+            let rel = match joint.kind {
+                JointKind::Ball => euler_xyz(values),
+                JointKind::Revolute { axis } => {
+                    UnitQuaternion::from_scaled_axis(v3(axis) * values[0])
+                }
+            };
+            let parent = self.bodies[joint.parent].origin_pose();
+            let pose = parent
+                * joint.parent_frame
+                * Isometry3::from_parts(Translation3::identity(), rel)
+                * joint.child_frame.inverse();
+            let c = joint.child;
+            let old = (self.bodies[c].pos, self.bodies[c].rot);
+            self.bodies[c].set_origin_pose(&pose);
+            if let Some(h) = h {
+                let b = &mut self.bodies[c];
+                b.v = (b.pos - old.0) / h;
+                b.w = log_map(&(old.1.inverse() * b.rot)) / h;
+            }
+        }
+    }
+
+    fn update_activations(&mut self, t: f64) {
+        for a in 0..self.actuators.len() {
+            self.activation[a] = self.activation_override[a].unwrap_or_else(|| {
+                self.activation_tracks[a]
+                    .as_ref()
+                    .map_or(0.0, |(times, values)| {
+                        interpolate(times, values, t, |a, b, s| a + (b - a) * s)
+                    })
+                    .clamp(0.0, 1.0)
+            });
+        }
+    }
+
+    /// The Jacobian terms of a point (velocity unknowns it depends on), scaled by `sign`.
+    fn push_terms(&mut self, p: usize, sign: f64) {
+        match self.points[p] {
+            Point::Fixed(_) => {}
+            Point::Body { body, r } => {
+                let b = &self.bodies[body];
+                if let Some(dof) = b.dof {
+                    let mut j = Matrix3x6::zeros();
+                    j.fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&(Matrix3::identity() * sign));
+                    let rot = b.rot.to_rotation_matrix().into_inner();
+                    j.fixed_view_mut::<3, 3>(0, 3)
+                        .copy_from(&(-(rot * skew(&r)) * sign));
+                    self.terms.push(Term { dof, cols: 6, j });
+                }
+            }
+            Point::Particles { n, idx, w } => {
+                for k in 0..n {
+                    let mut j = Matrix3x6::zeros();
+                    j.fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&(Matrix3::identity() * (w[k] * sign)));
+                    self.terms.push(Term {
+                        dof: 3 * idx[k] as usize,
+                        cols: 3,
+                        j,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Adds force `f` acting at point `p` to the generalized force vector.
+    fn apply_force(&mut self, p: usize, f: &Vector3<f64>) {
+        match self.points[p] {
+            Point::Fixed(_) => {}
+            Point::Body { body, r } => {
+                let b = &self.bodies[body];
+                if let Some(dof) = b.dof {
+                    let torque = r.cross(&(b.rot.inverse() * f));
+                    for c in 0..3 {
+                        self.force[dof + c] += f[c];
+                        self.force[dof + 3 + c] += torque[c];
+                    }
+                }
+            }
+            Point::Particles { n, idx, w } => {
+                for k in 0..n {
+                    let d = 3 * idx[k] as usize;
+                    for c in 0..3 {
+                        self.force[d + c] += w[k] * f[c];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Adds the stamp `Σ_{s,t} J_sᵀ S J_t` of the current terms (S symmetric 3×3).
+    fn stamp_terms(terms: &[Term], s: &Matrix3<f64>, asm: &mut Assembly) {
+        for a in 0..terms.len() {
+            let ta = &terms[a];
+            let sja: Matrix3x6<f64> = s * ta.j;
+            for b in 0..=a {
+                let tb = &terms[b];
+                let blk: Matrix6<f64> = tb.j.transpose() * sja; // rows: b's cols, cols: a's
+                if a == b {
+                    for r in 0..ta.cols {
+                        for c in 0..=r {
+                            asm.add(ta.dof + r, ta.dof + c, blk[(r, c)]);
+                        }
+                    }
+                } else if ta.dof == tb.dof {
+                    for r in 0..ta.cols {
+                        for c in 0..=r {
+                            asm.add(ta.dof + r, ta.dof + c, blk[(r, c)] + blk[(c, r)]);
+                        }
+                    }
+                } else {
+                    for r in 0..tb.cols {
+                        for c in 0..ta.cols {
+                            asm.add(tb.dof + r, ta.dof + c, blk[(r, c)]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Evaluates the generalized forces (into `self.force`), the energy and the line
+    /// tensions at the current state; with `asm = Some((assembly, hθ))` also replays (or
+    /// collects) the assembly of `A = M + hθ C + (hθ)² K` (without the constraint rows).
+    ///
+    /// With `delta` (and an assembly), also accumulates `K δ` (the same symmetrised
+    /// stiffness) into `self.kd`.
+    fn evaluate(
+        &mut self,
+        mut asm: Option<(&mut Assembly, f64)>,
+        energy: bool,
+        delta: Option<&[f64]>,
+    ) {
+        self.force.iter_mut().for_each(|f| *f = 0.0);
+        let delta = if asm.is_some() { delta } else { None };
+        if delta.is_some() {
+            self.kd.iter_mut().for_each(|f| *f = 0.0);
+        }
+        let g = self.gravity;
+        let mut potential = 0.0;
+        let mut kinetic = 0.0;
+        // Masses and gravity.
+        for p in 0..self.x.len() {
+            let m = self.mass[p];
+            for c in 0..3 {
+                self.force[3 * p + c] += m * g[c];
+            }
+            potential -= m * g.dot(&self.x[p]);
+            kinetic += 0.5 * m * self.v[p].norm_squared();
+            if let Some((a, _)) = asm.as_mut() {
+                for c in 0..3 {
+                    a.add(3 * p + c, 3 * p + c, m);
+                }
+            }
+        }
+        for b in &self.bodies {
+            let Some(dof) = b.dof else { continue };
+            for c in 0..3 {
+                self.force[dof + c] += b.mass * g[c];
+            }
+            potential -= b.mass * g.dot(&b.pos);
+            kinetic += 0.5 * (b.mass * b.v.norm_squared() + b.w.dot(&(b.inertia * b.w)));
+            if let Some((a, _)) = asm.as_mut() {
+                for c in 0..3 {
+                    a.add(dof + c, dof + c, b.mass);
+                }
+                for r in 0..3 {
+                    for c in 0..=r {
+                        a.add(dof + 3 + r, dof + 3 + c, b.inertia[(r, c)]);
+                    }
+                }
+            }
+        }
+        // FE elements.
+        let mut inverted = 0;
+        let tangent = if asm.is_some() {
+            Tangent::Warped
+        } else {
+            Tangent::None
+        };
+        let mut xs = [Point3::origin(); fem::MAX_NODES];
+        let mut vs = [Vector3::zeros(); fem::MAX_NODES];
+        let mut damp = [Vector3::zeros(); fem::MAX_NODES];
+        let mut cblk = [Matrix3::zeros(); fem::MAX_NODES * fem::MAX_NODES];
+        for e in &self.elements {
+            let n = e.element.kind().node_count();
+            for k in 0..n {
+                let i = e.nodes[k] as usize;
+                xs[k] = Point3::from(self.x[i]);
+                vs[k] = self.v[i];
+            }
+            let out = &mut self.eval_scratch;
+            e.element.corotated(&xs[..n], tangent, out);
+            if out.inverted() {
+                inverted += 1;
+            }
+            let rot = out.polar.rotation;
+            e.element.damping(
+                &rot,
+                &vs[..n],
+                e.rayleigh,
+                &mut damp[..n],
+                if asm.is_some() {
+                    Some(&mut cblk[..n * n])
+                } else {
+                    None
+                },
+            );
+            if energy {
+                let rest = e.element.rest_positions();
+                let rt = rot.transpose();
+                for k in 0..n {
+                    let y = rt * xs[k].coords - rest[k];
+                    potential += 0.5 * y.dot(&(-(rt * out.forces[k])));
+                }
+            }
+            for k in 0..n {
+                let d = 3 * e.nodes[k] as usize;
+                let f = out.forces[k] + damp[k];
+                for c in 0..3 {
+                    self.force[d + c] += f[c];
+                }
+            }
+            if let Some(dl) = delta {
+                for i in 0..n {
+                    let di = 3 * e.nodes[i] as usize;
+                    let mut acc = Vector3::zeros();
+                    for j in 0..n {
+                        let dj = 3 * e.nodes[j] as usize;
+                        acc +=
+                            out.tangent[i * n + j] * Vector3::new(dl[dj], dl[dj + 1], dl[dj + 2]);
+                    }
+                    for c in 0..3 {
+                        self.kd[di + c] += acc[c];
+                    }
+                }
+            }
+            if let Some((a, hth)) = asm.as_mut() {
+                let (h1, h2) = (*hth, *hth * *hth);
+                for i in 0..n {
+                    let di = 3 * e.nodes[i] as usize;
+                    for j in 0..=i {
+                        let dj = 3 * e.nodes[j] as usize;
+                        let blk = out.tangent[i * n + j] * h2 + cblk[i * n + j] * h1;
+                        if i == j {
+                            for r in 0..3 {
+                                for c in 0..=r {
+                                    a.add(di + r, di + c, blk[(r, c)]);
+                                }
+                            }
+                        } else {
+                            for r in 0..3 {
+                                for c in 0..3 {
+                                    a.add(di + r, dj + c, blk[(r, c)]);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.inverted = inverted;
+        // Springs and actuators.
+        let mut terms = std::mem::take(&mut self.terms);
+        let lines = self.springs.len() + self.actuators.len();
+        for l in 0..lines {
+            let (line, is_spring) = if l < self.springs.len() {
+                (self.springs[l].0, true)
+            } else {
+                (self.actuators[l - self.springs.len()].0, false)
+            };
+            let xa = self.point_position(&self.points[line.a]);
+            let xb = self.point_position(&self.points[line.b]);
+            let va = self.point_velocity(&self.points[line.a]);
+            let vb = self.point_velocity(&self.points[line.b]);
+            let pa = [Point3::from(xa), Point3::from(xb)];
+            let vv = [va, vb];
+            let (lf, tension) = if is_spring {
+                let s = self.springs[l].1;
+                let lf = s.evaluate(pa, vv);
+                if energy {
+                    potential += s.potential_energy(lf.length);
+                }
+                self.spring_tension[l] = lf.tension;
+                (lf, s.tension(lf.length, lf.rate))
+            } else {
+                let a = l - self.springs.len();
+                let m = self.actuators[a].1;
+                let act = self.activation[a];
+                let lf = m.evaluate(pa, vv, act);
+                self.actuator_tension[a] = lf.tension;
+                (lf, m.tension(lf.length, lf.rate, act).total)
+            };
+            self.apply_force(line.a, &lf.forces[0]);
+            self.apply_force(line.b, &lf.forces[1]);
+            if let Some((a, hth)) = asm.as_mut() {
+                let d = xb - xa;
+                let len = d.norm();
+                let nrm = if len >= spring::MIN_LENGTH {
+                    d / len
+                } else {
+                    Vector3::zeros()
+                };
+                let nn = nrm * nrm.transpose();
+                let geo = if len >= spring::MIN_LENGTH {
+                    (Matrix3::identity() - nn) * (tension.tension.max(0.0) / len)
+                } else {
+                    Matrix3::identity() * tension.d_length.max(0.0)
+                };
+                let ks = nn * tension.d_length.max(0.0) + geo;
+                let s = nn * (*hth * tension.d_rate.max(0.0)) + ks * (*hth * *hth);
+                terms.clear();
+                self.terms = terms;
+                self.push_terms(line.a, 1.0);
+                self.push_terms(line.b, -1.0);
+                terms = std::mem::take(&mut self.terms);
+                Self::stamp_terms(&terms, &s, a);
+                if let Some(dl) = delta {
+                    let mut rel = Vector3::zeros();
+                    for t in &terms {
+                        for c in 0..t.cols {
+                            rel += t.j.column(c) * dl[t.dof + c];
+                        }
+                    }
+                    let f = ks * rel;
+                    for t in &terms {
+                        let g = t.j.transpose() * f;
+                        for c in 0..t.cols {
+                            self.kd[t.dof + c] += g[c];
+                        }
+                    }
+                }
+            }
+        }
+        self.terms = terms;
+        if energy {
+            self.energy = Energy { kinetic, potential };
+        }
+    }
+
+    /// Computes the constraint rows at the current (start-of-step) state.
+    fn build_rows(&mut self, h: f64) -> f64 {
+        let zeta = self.options.stabilization;
+        let mut worst: f64 = 0.0;
+        for j in 0..self.joints.len() {
+            let joint = self.joints[j].clone();
+            let Some(first) = joint.first_row else {
+                continue;
+            };
+            let (pp, qp) = self.joint_frame(&joint, true);
+            let (pc, qc) = self.joint_frame(&joint, false);
+            let bp = &self.bodies[joint.parent];
+            let bc = &self.bodies[joint.child];
+            let rp = joint.parent_frame.translation.vector - bp.com_local;
+            let rc = joint.child_frame.translation.vector - bc.com_local;
+            let c = pp - pc;
+            worst = worst.max(c.norm());
+            let vel_p = bp.point_velocity(&rp);
+            let vel_c = bc.point_velocity(&rc);
+            let (rotp, rotc) = (bp.rot, bc.rot);
+            let (wp, wc) = (bp.rot * bp.w, bc.rot * bc.w);
+            let (dyn_p, dyn_c) = (bp.dof.is_some(), bc.dof.is_some());
+            for k in 0..3 {
+                let e = Vector3::ith(k, 1.0);
+                let row = &mut self.rows[first + k];
+                let mut known = 0.0;
+                if dyn_p {
+                    let ang = rp.cross(&(rotp.inverse() * e));
+                    row.g[0] = [e.x, e.y, e.z, ang.x, ang.y, ang.z];
+                } else {
+                    known += vel_p[k];
+                }
+                if dyn_c {
+                    let ang = -rc.cross(&(rotc.inverse() * e));
+                    row.g[1] = [-e.x, -e.y, -e.z, ang.x, ang.y, ang.z];
+                } else {
+                    known -= vel_c[k];
+                }
+                row.rhs = -zeta * c[k] / h - known;
+                row.active = true;
+            }
+            if let JointKind::Revolute { axis } = joint.kind {
+                let u = v3(axis);
+                let a = qp * u;
+                let (p1, p2) = perpendiculars(&u);
+                for (m, perp) in [p1, p2].iter().enumerate() {
+                    let b = qc * perp;
+                    let cval = a.dot(&b);
+                    let gw = b.cross(&a);
+                    let row = &mut self.rows[first + 3 + m];
+                    let mut known = 0.0;
+                    if dyn_p {
+                        let ang = -(rotp.inverse() * gw);
+                        row.g[0] = [0.0, 0.0, 0.0, ang.x, ang.y, ang.z];
+                    } else {
+                        known -= gw.dot(&wp);
+                    }
+                    if dyn_c {
+                        let ang = rotc.inverse() * gw;
+                        row.g[1] = [0.0, 0.0, 0.0, ang.x, ang.y, ang.z];
+                    } else {
+                        known += gw.dot(&wc);
+                    }
+                    row.rhs = -zeta * cval / h - known;
+                    row.active = true;
+                }
+            }
+        }
+        // Limit rows: angle, rate Jacobian, targets; the state is decided by the active set.
+        for li in 0..self.limits.len() {
+            let lim = self.limits[li].clone();
+            let joint = self.joints[lim.joint].clone();
+            let (_, qp) = self.joint_frame(&joint, true);
+            let (_, qc) = self.joint_frame(&joint, false);
+            let rel = qp.inverse() * qc;
+            let (angle, gw) = match joint.kind {
+                JointKind::Ball => {
+                    let ang = euler_xyz_angles(rel.to_rotation_matrix().matrix());
+                    let e = euler_xyz_rate_matrix(ang);
+                    match e.try_inverse() {
+                        Some(inv) => {
+                            let row = inv.row(lim.dof).transpose();
+                            (ang[lim.dof], qp * row)
+                        }
+                        None => (ang[lim.dof], Vector3::zeros()),
+                    }
+                }
+                JointKind::Revolute { axis } => {
+                    let u = v3(axis);
+                    (revolute_angle(&rel, &u), qp * u)
+                }
+            };
+            let bp = &self.bodies[joint.parent];
+            let bc = &self.bodies[joint.child];
+            let (wp, wc) = (bp.rot * bp.w, bc.rot * bc.w);
+            let mut known = 0.0;
+            let row = &mut self.rows[lim.row];
+            if bp.dof.is_some() {
+                let ang = -(bp.rot.inverse() * gw);
+                row.g[0] = [0.0, 0.0, 0.0, ang.x, ang.y, ang.z];
+            } else {
+                known -= gw.dot(&wp);
+            }
+            if bc.dof.is_some() {
+                let ang = bc.rot.inverse() * gw;
+                row.g[1] = [0.0, 0.0, 0.0, ang.x, ang.y, ang.z];
+            } else {
+                known += gw.dot(&wc);
+            }
+            let [lo, hi] = joint.limits[lim.dof];
+            let target = |bound: f64| {
+                let gap = bound - angle;
+                if (bound == lo && angle >= lo) || (bound == hi && angle <= hi) {
+                    gap / h
+                } else {
+                    zeta * gap / h
+                }
+            };
+            let l = &mut self.limits[li];
+            l.angle = angle;
+            l.target_low = target(lo) - known;
+            l.target_high = target(hi) - known;
+            if l.state == LimitState::Inactive && angle < lo {
+                l.state = LimitState::Lower;
+            }
+            if l.state == LimitState::Inactive && angle > hi {
+                l.state = LimitState::Upper;
+            }
+            // Leave a limit that the joint has moved away from.
+            if (l.state == LimitState::Lower && angle > lo + 0.05)
+                || (l.state == LimitState::Upper && angle < hi - 0.05)
+            {
+                l.state = LimitState::Inactive;
+            }
+            Self::apply_limit_state(&mut self.rows[l.row], l);
+        }
+        worst
+    }
+
+    fn apply_limit_state(row: &mut Row, l: &Limit) {
+        match l.state {
+            LimitState::Inactive => {
+                row.active = false;
+                row.rhs = 0.0;
+            }
+            LimitState::Lower => {
+                row.active = true;
+                row.rhs = l.target_low;
+            }
+            LimitState::Upper => {
+                row.active = true;
+                row.rhs = l.target_high;
+            }
+        }
+    }
+
+    /// Writes the constraint rows' values into the assembled matrix.
+    fn write_rows(&mut self) {
+        let Some(asm) = self.asm.as_mut() else { return };
+        let values = asm.matrix_mut().values_mut();
+        for row in &self.rows {
+            for s in 0..2 {
+                if row.sides[s].is_some() {
+                    for c in 0..6 {
+                        values[row.slots[s][c]] = if row.active { row.g[s][c] } else { 0.0 };
+                    }
+                }
+            }
+            values[row.diag] = if row.active { -1e-12 } else { -1.0 };
+        }
+    }
+
+    fn row_dot(&self, row: &Row, v: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for k in 0..2 {
+            if let Some((_, dof)) = row.sides[k] {
+                for c in 0..6 {
+                    s += row.g[k][c] * v[dof + c];
+                }
+            }
+        }
+        s
+    }
+
+    /// Solves the assembled KKT system for `rhs`, into `sol`.
+    fn solve(
+        &mut self,
+        rhs: &[f64],
+        sol: &mut [f64],
+        refactor: bool,
+        report: &mut StepReport,
+    ) -> Result<(), RuntimeError> {
+        let (Some(asm), Some(ldlt)) = (self.asm.as_ref(), self.ldlt.as_mut()) else {
+            return Ok(());
+        };
+        let (tol, budget) = match self.options.linear_solver {
+            LinearSolver::Direct => (1e-10, 20),
+            LinearSolver::StaleFactor {
+                max_iterations,
+                tolerance,
+                ..
+            } => (tolerance, max_iterations),
+        };
+        let mut fresh = false;
+        if refactor || !ldlt.is_factored() {
+            let t = Instant::now();
+            ldlt.factorize(asm.matrix())?;
+            report.factor_seconds += t.elapsed().as_secs_f64();
+            report.factorizations += 1;
+            self.steps_since_factor = 0;
+            fresh = true;
+        }
+        let t = Instant::now();
+        sol.iter_mut().for_each(|s| *s = 0.0);
+        let mut info = gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget);
+        report.linear_iterations += info.iterations;
+        if !info.converged && !fresh {
+            report.solve_seconds += t.elapsed().as_secs_f64();
+            let tf = Instant::now();
+            ldlt.factorize(asm.matrix())?;
+            report.factor_seconds += tf.elapsed().as_secs_f64();
+            report.factorizations += 1;
+            self.steps_since_factor = 0;
+            let t = Instant::now();
+            sol.iter_mut().for_each(|s| *s = 0.0);
+            info = gmres(asm.matrix(), rhs, sol, ldlt, tol.min(1e-10), 30, 20);
+            report.linear_iterations += info.iterations;
+            report.solve_seconds += t.elapsed().as_secs_f64();
+        } else {
+            report.solve_seconds += t.elapsed().as_secs_f64();
+        }
+        if !info.converged || sol.iter().any(|s| !s.is_finite()) {
+            return Err(RuntimeError::LinearNotConverged {
+                residual: info.relative_residual,
+            });
+        }
+        Ok(())
+    }
+
+    /// Sets positions from the start-of-step state and the velocity iterate:
+    /// `x = x₀ ⊕ h [(1 − θ) v₀ + θ v]`.
+    fn advance_positions(&mut self, h: f64, theta: f64) {
+        for p in 0..self.x.len() {
+            self.x[p] = self.x0[p] + (self.v0[p] * (1.0 - theta) + self.v[p] * theta) * h;
+        }
+        for (b, b0) in self.bodies.iter_mut().zip(&self.bodies0) {
+            if b.dof.is_none() {
+                continue;
+            }
+            b.pos = b0.pos + (b0.v * (1.0 - theta) + b.v * theta) * h;
+            b.rot = b0.rot * exp_map(&((b0.w * (1.0 - theta) + b.w * theta) * h));
+        }
+    }
+
+    fn restore(&mut self) {
+        self.x.copy_from_slice(&self.x0);
+        self.v.copy_from_slice(&self.v0);
+        self.bodies.clone_from(&self.bodies0);
+        self.force0_valid = false;
+    }
+
+    /// Advances the world by `dt` seconds.
+    pub fn step(&mut self, dt: f64) -> Result<StepReport, RuntimeError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(RuntimeError::Input(format!(
+                "time step {dt} (must be positive)"
+            )));
+        }
+        let h = dt;
+        let theta = self.options.integrator.theta();
+        let hth = h * theta;
+        let mut report = StepReport::default();
+        let ta = Instant::now();
+
+        // Start of step: forces at (x₀, v₀) (trapezoidal), saved state.
+        if theta < 1.0 && !self.force0_valid {
+            self.evaluate(None, true, None);
+            self.force0.copy_from_slice(&self.force);
+        }
+        let energy0 = self.energy;
+        self.x0.copy_from_slice(&self.x);
+        self.v0.copy_from_slice(&self.v);
+        self.bodies0.clone_from(&self.bodies);
+        let closed_before = self.is_closed();
+
+        // Kinematic bodies and activations at the end of the step.
+        let t1 = self.time + h;
+        self.pose_kinematic(t1, Some(h));
+        self.update_activations(t1);
+        let closed = closed_before && self.is_closed();
+        // The constraint rows' known velocities used the kinematic bodies' previous
+        // velocities; rebuild them with the step's ones (geometry stays at x₀).
+        {
+            let kin: Vec<Rigid> = self.bodies.clone();
+            let saved = std::mem::replace(&mut self.bodies, self.bodies0.clone());
+            for (b, k) in self.bodies.iter_mut().zip(&kin) {
+                if b.motion == Motion::Kinematic {
+                    b.v = k.v;
+                    b.w = k.w;
+                }
+            }
+            report.joint_error = self.build_rows(h);
+            self.bodies = saved;
+        }
+        report.assemble_seconds += ta.elapsed().as_secs_f64();
+
+        let n = self.ndof + self.rows.len();
+        let mut rhs = vec![0.0; n];
+        let mut sol = vec![0.0; n];
+        let refactor_every = match self.options.linear_solver {
+            LinearSolver::Direct => 1,
+            LinearSolver::StaleFactor { refactor_every, .. } => refactor_every.max(1),
+        };
+        let mut refactor = self.steps_since_factor + 1 >= refactor_every;
+        let iterations = 1 + self.options.newton_iterations;
+        let mut converged = false;
+        for it in 0..iterations {
+            let ta = Instant::now();
+            // The first linearization is at the start-of-step state (x₀, v₀), Baraff &
+            // Witkin's one linearized solve, with the stiffness term `K δ`, `δ = h v₀`,
+            // moving it to the consistent point; later iterations at the iterate. (A first
+            // linearization at x₀ + h v₀ lets trapezoidal ringing feed on itself.)
+            let first = it == 0;
+            let delta = if first {
+                let mut d = self.velocity_vector();
+                d.iter_mut().for_each(|x| *x *= h);
+                Some(d)
+            } else {
+                self.advance_positions(h, theta);
+                None
+            };
+            let mut asm = self.asm.take();
+            if let Some(a) = asm.as_mut() {
+                a.begin();
+                self.evaluate(Some((a, hth)), false, delta.as_deref());
+                // The constraint rows: replayed as zeros, written below.
+                for row in &self.rows {
+                    for _ in row.sides.iter().flatten() {
+                        for _ in 0..6 {
+                            a.add(0, 0, 0.0);
+                        }
+                    }
+                    a.add(0, 0, 0.0);
+                }
+                a.end()?;
+            } else {
+                self.evaluate(None, false, None);
+            }
+            self.asm = asm;
+            // Residual R = h [(1 − θ) f₀ + θ f] − M (v − v₀) + gyroscopic.
+            for p in 0..self.x.len() {
+                let m = self.mass[p];
+                for c in 0..3 {
+                    let d = 3 * p + c;
+                    rhs[d] = h * ((1.0 - theta) * self.force0[d] + theta * self.force[d])
+                        - m * (self.v[p][c] - self.v0[p][c]);
+                    if first {
+                        rhs[d] -= hth * self.kd[d];
+                    }
+                }
+            }
+            for (b, b0) in self.bodies.iter().zip(&self.bodies0) {
+                let Some(dof) = b.dof else { continue };
+                let wt = b0.w * (1.0 - theta) + b.w * theta;
+                let gyro = -wt.cross(&(b.inertia * wt));
+                let dl = (b.v - b0.v) * b.mass;
+                let da = b.inertia * (b.w - b0.w);
+                for c in 0..3 {
+                    let d = dof + c;
+                    rhs[d] = h * ((1.0 - theta) * self.force0[d] + theta * self.force[d]) - dl[c];
+                    let d = dof + 3 + c;
+                    rhs[d] = h * ((1.0 - theta) * self.force0[d] + theta * self.force[d] + gyro[c])
+                        - da[c];
+                }
+                if first {
+                    for c in 0..6 {
+                        rhs[dof + c] -= hth * self.kd[dof + c];
+                    }
+                }
+            }
+            report.assemble_seconds += ta.elapsed().as_secs_f64();
+            let vel = self.velocity_vector();
+            // Active set over the limit rows.
+            for pass in 0..self.options.max_limit_passes.max(1) {
+                self.write_rows();
+                for (r, row) in self.rows.iter().enumerate() {
+                    rhs[self.ndof + r] = if row.active {
+                        row.rhs - self.row_dot(row, &vel)
+                    } else {
+                        0.0
+                    };
+                }
+                // A changed active set changes the matrix: the direct strategy refactors, the
+                // stale one lets GMRES absorb the change.
+                let direct = self.options.linear_solver == LinearSolver::Direct;
+                self.solve(
+                    &rhs,
+                    &mut sol,
+                    refactor || (direct && pass > 0),
+                    &mut report,
+                )?;
+                refactor = false;
+                let mut changed = false;
+                for li in 0..self.limits.len() {
+                    let l = self.limits[li].clone();
+                    let row = &self.rows[l.row];
+                    let mu = sol[self.ndof + l.row];
+                    let mut new_v = vel.clone();
+                    for (nv, s) in new_v.iter_mut().zip(&sol[..self.ndof]) {
+                        *nv += s;
+                    }
+                    let rate = self.row_dot(row, &new_v);
+                    let state = match l.state {
+                        LimitState::Lower if mu > 1e-12 => LimitState::Inactive,
+                        LimitState::Upper if mu < -1e-12 => LimitState::Inactive,
+                        LimitState::Inactive if rate < l.target_low - 1e-12 => LimitState::Lower,
+                        LimitState::Inactive if rate > l.target_high + 1e-12 => LimitState::Upper,
+                        s => s,
+                    };
+                    if state != l.state {
+                        changed = true;
+                        self.limits[li].state = state;
+                        let lim = self.limits[li].clone();
+                        Self::apply_limit_state(&mut self.rows[lim.row], &lim);
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+            // Update the velocities.
+            let mut update: f64 = 0.0;
+            for p in 0..self.x.len() {
+                for c in 0..3 {
+                    let dv = sol[3 * p + c];
+                    self.v[p][c] += dv;
+                    update = update.max(dv.abs() * hth);
+                }
+            }
+            for b in &mut self.bodies {
+                let Some(dof) = b.dof else { continue };
+                for c in 0..3 {
+                    b.v[c] += sol[dof + c];
+                    b.w[c] += sol[dof + 3 + c];
+                    // Linear (m) and angular (rad) updates share the tolerance.
+                    update = update
+                        .max(sol[dof + c].abs() * hth)
+                        .max(sol[dof + 3 + c].abs() * hth);
+                }
+            }
+            report.solves = it + 1;
+            report.newton_update = update;
+            if self.options.newton_iterations > 0 && update <= self.options.newton_tolerance {
+                converged = true;
+                break;
+            }
+        }
+        self.advance_positions(h, theta);
+        if self.options.post_stabilization && !self.rows.is_empty() {
+            self.post_stabilize(&mut rhs, &mut sol, &mut report)?;
+        }
+        self.steps_since_factor += 1;
+        if self.options.newton_iterations > 0 && !converged && self.options.fail_on_newton {
+            let e = RuntimeError::NewtonNotConverged {
+                iterations: report.solves,
+                update: report.newton_update,
+            };
+            self.restore_all();
+            return Err(e);
+        }
+
+        // Checks.
+        if let Err(e) = self.check_state() {
+            self.restore_all();
+            return Err(e);
+        }
+        self.time = t1;
+        if self.options.end_of_step_evaluation {
+            let ta = Instant::now();
+            self.evaluate(None, true, None);
+            self.force0.copy_from_slice(&self.force);
+            self.force0_valid = true;
+            report.assemble_seconds += ta.elapsed().as_secs_f64();
+            if closed {
+                let (e0, e1) = (energy0.total(), self.energy.total());
+                let scale = energy0.kinetic + energy0.potential.abs() + self.energy.kinetic;
+                let excess = e1 - e0 - 1e-6 * scale - 1e-12;
+                if excess > 0.0 {
+                    report.energy_growth = Some(excess);
+                }
+            }
+        } else {
+            self.force0_valid = false;
+        }
+        report.inverted_elements = self.inverted;
+        if self.options.fail_on_inversion && self.inverted > 0 {
+            let count = self.inverted;
+            self.time -= h;
+            self.restore_all();
+            return Err(RuntimeError::InvertedElements { count });
+        }
+        report.active_limits = self
+            .limits
+            .iter()
+            .filter(|l| l.state != LimitState::Inactive)
+            .count();
+        report.energy = self.energy;
+        report.time = self.time;
+        Ok(report)
+    }
+
+    /// The bilateral joint residuals `C(x)` at the current positions, row by row (limit
+    /// rows: 0).
+    fn joint_residuals(&self, out: &mut [f64]) {
+        out.iter_mut().for_each(|c| *c = 0.0);
+        for joint in &self.joints {
+            let Some(first) = joint.first_row else {
+                continue;
+            };
+            let (pp, qp) = self.joint_frame(joint, true);
+            let (pc, qc) = self.joint_frame(joint, false);
+            let c = pp - pc;
+            for k in 0..3 {
+                out[first + k] = c[k];
+            }
+            if let JointKind::Revolute { axis } = joint.kind {
+                let u = v3(axis);
+                let a = qp * u;
+                let (p1, p2) = perpendiculars(&u);
+                out[first + 3] = a.dot(&(qc * p1));
+                out[first + 4] = a.dot(&(qc * p2));
+            }
+        }
+    }
+
+    /// Post-stabilisation (Cline & Pai 2003): moves the positions by the smallest
+    /// correction, in the metric of the step's matrix, that cancels the joints' position
+    /// error to first order: `[A Gᵀ; G −εI] [δx; μ] = [0; −C(x₁)]`. One more solve with the
+    /// step's factorization.
+    fn post_stabilize(
+        &mut self,
+        rhs: &mut [f64],
+        sol: &mut [f64],
+        report: &mut StepReport,
+    ) -> Result<(), RuntimeError> {
+        let nd = self.ndof;
+        let mut c = vec![0.0; self.rows.len()];
+        self.joint_residuals(&mut c);
+        rhs[..nd].iter_mut().for_each(|r| *r = 0.0);
+        for (r, row) in self.rows.iter().enumerate() {
+            rhs[nd + r] = if row.active { -c[r] } else { 0.0 };
+        }
+        self.solve(rhs, sol, false, report)?;
+        for p in 0..self.x.len() {
+            for k in 0..3 {
+                self.x[p][k] += sol[3 * p + k];
+            }
+        }
+        for b in &mut self.bodies {
+            let Some(dof) = b.dof else { continue };
+            b.pos += Vector3::new(sol[dof], sol[dof + 1], sol[dof + 2]);
+            b.rot *= exp_map(&Vector3::new(sol[dof + 3], sol[dof + 4], sol[dof + 5]));
+        }
+        Ok(())
+    }
+
+    /// Restores the start-of-step state, kinematic bodies included.
+    fn restore_all(&mut self) {
+        self.restore();
+        self.update_activations(self.time);
+    }
+
+    fn is_closed(&self) -> bool {
+        self.bodies.iter().all(|b| {
+            b.motion != Motion::Kinematic
+                || (b.v.norm_squared() == 0.0 && b.w.norm_squared() == 0.0)
+        }) && self.activation.iter().all(|&a| a == 0.0)
+    }
+
+    fn velocity_vector(&self) -> Vec<f64> {
+        let mut v = vec![0.0; self.ndof];
+        for p in 0..self.x.len() {
+            for c in 0..3 {
+                v[3 * p + c] = self.v[p][c];
+            }
+        }
+        for b in &self.bodies {
+            if let Some(dof) = b.dof {
+                for c in 0..3 {
+                    v[dof + c] = b.v[c];
+                    v[dof + 3 + c] = b.w[c];
+                }
+            }
+        }
+        v
+    }
+
+    fn check_state(&self) -> Result<(), RuntimeError> {
+        let mut speed: f64 = 0.0;
+        let finite = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite());
+        for (x, v) in self.x.iter().zip(&self.v) {
+            if !finite(x) || !finite(v) {
+                return Err(RuntimeError::NonFinite);
+            }
+            speed = speed.max(v.norm());
+        }
+        for b in &self.bodies {
+            if !finite(&b.pos)
+                || !finite(&b.v)
+                || !finite(&b.w)
+                || !b.rot.coords.iter().all(|c| c.is_finite())
+            {
+                return Err(RuntimeError::NonFinite);
+            }
+            if b.dof.is_some() {
+                speed = speed.max(b.v.norm());
+            }
+        }
+        if speed > self.options.max_speed {
+            return Err(RuntimeError::Exploded {
+                speed,
+                limit: self.options.max_speed,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The angle of `rel` about the unit axis `u` (the twist part of the rotation), in (−π, π].
+fn revolute_angle(rel: &UnitQuaternion<f64>, u: &Vector3<f64>) -> f64 {
+    let q = rel.quaternion();
+    let s = q.imag().dot(u);
+    2.0 * s.atan2(q.w)
+}
