@@ -2,9 +2,10 @@
 
 It follows docs/baked-format.md and none of nape's code: it checks the format name and major
 version, verifies the content digest, and gives the arrays (numpy, by tensor name) and the
-metadata document. `total_mass` and `element_volumes` recompute figures a frontend needs from
-the raw arrays (volumes by Gauss quadrature of the isoparametric maps, independent of how the
-baker computed `fe.rest_volume`).
+metadata document. `total_mass` (bodies, FE nodes and skin) and `element_volumes` recompute
+figures a frontend needs from the raw arrays (volumes by Gauss quadrature of the
+isoparametric maps: exact for tets, 2x2x2 points for hexes, 3x2 for wedges, VTK node order;
+independent of how the baker computed `fe.rest_volume`).
 
     model = load_model("model.nape")
     print(total_mass(model), element_volumes(model))
@@ -113,8 +114,19 @@ def load_model(path: str | Path) -> NapeModel:
 
 
 def total_mass(model: NapeModel) -> float:
-    """Rigid body masses plus FE lumped node masses, kg (skin point masses: `skin_mass`)."""
-    return float(model["bodies.mass"].sum() + model["fe.node_masses"].sum())
+    """Everything that has mass, kg: rigid body masses, FE lumped node masses and the skin's
+    point masses (static skin vertices have mass 0)."""
+    return rigid_mass(model) + fe_mass(model) + skin_mass(model)
+
+
+def rigid_mass(model: NapeModel) -> float:
+    """Sum of the rigid bodies' masses, kg."""
+    return float(model["bodies.mass"].sum())
+
+
+def fe_mass(model: NapeModel) -> float:
+    """Sum of the FE bodies' lumped node masses, kg."""
+    return float(model["fe.node_masses"].sum())
 
 
 def skin_mass(model: NapeModel) -> float:

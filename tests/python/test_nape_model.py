@@ -1,9 +1,13 @@
 """The Python reader (numpy + safetensors only) loads a baked nape model and recomputes what
-the baker wrote: total mass and element volumes.
+the baker wrote: total mass and element volumes, checked against the stored rest volumes and
+against the Rust side (the sample's `.expected.json`, and `nape-check --json`'s totals and
+volumes for every model).
 
-The model is the file named by NAPE_MODEL or, when that is unset, the tiny model written by
+The models are the files in NAPE_MODELS (os.pathsep-separated, e.g. every baked model of a
+CI run), else the one named by NAPE_MODEL, else the tiny model written by
 `cargo run --release -p nape-format --example sample -- <path>`, which also writes
-`<path>.expected.json` with the figures computed in Rust.
+`<path>.expected.json` with the figures computed in Rust. Each model is checked on its own.
+nape-check is taken from NAPE_BIN_DIR (scripts/test.sh sets it) or run through cargo.
 """
 
 import json
@@ -24,27 +28,54 @@ from nape_model import (  # noqa: E402
     WEDGE6,
     NapeFormatError,
     element_volumes,
+    fe_mass,
     load_bytes,
     load_model,
+    rigid_mass,
     skin_mass,
     total_mass,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
+SAMPLE = "sample"
 
 
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory) -> Path:
-    given = os.environ.get("NAPE_MODEL")
-    if given:
-        return Path(given)
-    path = tmp_path_factory.mktemp("nape") / "sample.nape"
+def _model_sources() -> list[str]:
+    many = os.environ.get("NAPE_MODELS")
+    if many:
+        return [p for p in many.split(os.pathsep) if p]
+    one = os.environ.get("NAPE_MODEL")
+    return [one] if one else [SAMPLE]
+
+
+def _write_sample(path: Path, *extra: str) -> None:
     subprocess.run(
-        ["cargo", "run", "-q", "--release", "-p", "nape-format", "--example", "sample", "--", str(path)],
+        ["cargo", "run", "-q", "--release", "-p", "nape-format", "--example", "sample", "--", str(path), *extra],
         cwd=ROOT,
         check=True,
         stdout=subprocess.DEVNULL,
     )
+
+
+def nape_check_report(path: Path) -> tuple[int, dict]:
+    """Runs `nape-check --json` on a model: exit code and report."""
+    bin_dir = os.environ.get("NAPE_BIN_DIR")
+    exe = Path(bin_dir) / "nape-check" if bin_dir else None
+    if exe is not None and exe.exists():
+        cmd = [str(exe)]
+    else:
+        cmd = ["cargo", "run", "-q", "--release", "-p", "nape-check", "--"]
+    out = subprocess.run([*cmd, str(path), "--json"], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode in (0, 1), f"nape-check exit {out.returncode}: {out.stderr}"
+    return out.returncode, json.loads(out.stdout)
+
+
+@pytest.fixture(scope="module", params=_model_sources())
+def model_path(request, tmp_path_factory) -> Path:
+    if request.param != SAMPLE:
+        return Path(request.param)
+    path = tmp_path_factory.mktemp("nape") / "sample.nape"
+    _write_sample(path)
     return path
 
 
@@ -94,8 +125,11 @@ def test_arrays_are_aligned_for_zero_copy(model_path):
 def test_total_mass(model, expected):
     m = total_mass(model)
     assert m > 0
+    assert m == rigid_mass(model) + fe_mass(model) + skin_mass(model)
     if expected is not None:
         assert m == pytest.approx(expected["total_mass"], rel=1e-12)
+        assert rigid_mass(model) == pytest.approx(expected["rigid_mass"], rel=1e-12)
+        assert fe_mass(model) == pytest.approx(expected["fe_mass"], rel=1e-12)
         assert skin_mass(model) == pytest.approx(expected["skin_mass"], rel=1e-12)
 
 
@@ -112,6 +146,30 @@ def test_element_volumes(model, expected):
             assert np.allclose(got, np.array(want), rtol=1e-9, atol=0)
         kinds = model["fe.element_kind"].tolist()
         assert kinds == [k for body in expected["element_kinds"] for k in body]
+
+
+def test_figures_agree_with_nape_check(model_path, model):
+    """The Rust checker's totals and per-body volumes equal the numpy recomputation."""
+    code, report = nape_check_report(model_path)
+    assert report["readable"], report["error"]
+    if model_path.name == "sample.nape":
+        assert code == 0, [v for v in report["violations"]]
+    totals = report["totals"]
+    assert total_mass(model) == pytest.approx(totals["total_mass_kg"], rel=1e-12)
+    assert rigid_mass(model) == pytest.approx(totals["rigid_mass_kg"], rel=1e-12)
+    assert fe_mass(model) == pytest.approx(totals["fe_mass_kg"], rel=1e-12)
+    assert skin_mass(model) == pytest.approx(totals["skin_mass_kg"], rel=1e-12, abs=0.0)
+    vols = element_volumes(model)
+    bodies = report["fe_bodies"]
+    assert [b["name"] for b in bodies] == [f["name"] for f in model.metadata["fe_bodies"]]
+    for got, body in zip(vols, bodies):
+        assert body["elements"] == got.shape[0]
+        if body["measured"] == got.shape[0] and got.size:
+            assert got.sum() == pytest.approx(body["volume_m3"], rel=1e-9)
+            assert got.min() == pytest.approx(body["min_volume_m3"], rel=1e-9)
+    counts = report["counts"]
+    assert counts["fe_elements"] == model["fe.element_kind"].shape[0]
+    assert counts["skin_vertices"] == model["skin.vertices"].shape[0]
 
 
 def test_connectivity_offsets_match_kinds(model):
@@ -132,12 +190,7 @@ def test_corruption_fails_the_digest(model_path):
 def test_empty_model(tmp_path):
     """Every group empty and no scene: zero-size tensors load, and the figures are zero."""
     path = tmp_path / "empty.nape"
-    subprocess.run(
-        ["cargo", "run", "-q", "--release", "-p", "nape-format", "--example", "sample", "--", str(path), "--empty"],
-        cwd=ROOT,
-        check=True,
-        stdout=subprocess.DEVNULL,
-    )
+    _write_sample(path, "--empty")
     model = load_model(path)
     assert model.metadata["scene"] is None
     assert not any(name.startswith("scene.") for name in model.arrays)
@@ -147,3 +200,6 @@ def test_empty_model(tmp_path):
     assert element_volumes(model) == []
     expected = json.loads(Path(str(path) + ".expected.json").read_text())
     assert expected["total_mass"] == 0.0
+    code, report = nape_check_report(path)
+    assert code == 0, report["violations"]
+    assert report["totals"]["total_mass_kg"] == 0.0

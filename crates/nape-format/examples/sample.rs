@@ -1,7 +1,7 @@
 //! Writes a tiny valid `.nape` model (three rigid bodies, one FE body with a hex, a wedge and
 //! a tet, every anchor and spring kind, a skin patch, a scene) and, beside it,
-//! `<path>.expected.json` with the figures the Python reader must recompute: total mass and
-//! element volumes. Used by `tests/python/test_nape_model.py`.
+//! `<path>.expected.json` with the figures the Python reader must recompute: total mass
+//! (bodies, FE nodes and skin) and element volumes. Used by `tests/python/test_nape_model.py`.
 //!
 //! `cargo run --release -p nape-format --example sample -- <path.nape> [--empty]`
 //!
@@ -54,11 +54,12 @@ fn main() -> ExitCode {
     let read_s = t.elapsed().as_secs_f64();
     let rigid: f64 = model.bodies.iter().map(|b| b.mass).sum();
     let fe: f64 = model.fe_bodies.iter().flat_map(|f| &f.node_masses).sum();
+    let skin: f64 = model.skin.vertex_masses.iter().sum();
     let expected = serde_json::json!({
-        "total_mass": rigid + fe,
+        "total_mass": rigid + fe + skin,
         "rigid_mass": rigid,
         "fe_mass": fe,
-        "skin_mass": model.skin.vertex_masses.iter().sum::<f64>(),
+        "skin_mass": skin,
         "element_volumes": model.fe_bodies.iter().map(|f| f.rest_volumes.clone()).collect::<Vec<_>>(),
         "element_kinds": model.fe_bodies.iter().map(|f| f.element_kinds.iter().map(|k| k.tag()).collect::<Vec<_>>()).collect::<Vec<_>>(),
         "bytes": bytes.len(),
