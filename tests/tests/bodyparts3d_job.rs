@@ -59,7 +59,14 @@ fn the_fitted_makehuman_skin_encloses_and_binds_the_bodyparts3d_neck() {
     assert_eq!(counts["unbound"], 0, "{}", skin["unbound"]);
     assert_eq!(counts["bound"], counts["in_region"]);
     assert!(counts["fem"].as_u64().unwrap() > 0 && counts["rigid"].as_u64().unwrap() > 0);
-    assert!(skin["max_anchor_surface_error_m"].as_f64().unwrap() < 1e-9);
+    assert!(
+        skin["max_anchor_surface_error_m"].as_f64().unwrap() < 5e-4,
+        "FE anchors sit on their cells' faces, within the quads' bulge"
+    );
+    assert!(
+        skin["max_natural_outside"].as_f64().unwrap() < 1e-12,
+        "every FE anchor inside its cell"
+    );
 
     // Every FE muscle tied at both ends, every constraint anchor on its bone.
     let cons = read(&bind.join("constraints-report.json"));

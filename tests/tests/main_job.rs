@@ -10,6 +10,18 @@ use nape_fixtures::workspace_root;
 use nape_tests::tool;
 use serde_json::Value;
 
+/// Every stage of the default pipeline, in order.
+const STAGES: [&str; 8] = [
+    "anatomy",
+    "clean",
+    "fit",
+    "volume",
+    "constraints",
+    "skin",
+    "bake",
+    "check",
+];
+
 #[test]
 fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let nape = tool("nape").unwrap();
@@ -28,7 +40,7 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let log = String::from_utf8_lossy(&first.stdout).into_owned()
         + &String::from_utf8_lossy(&first.stderr);
     assert!(first.status.success(), "{log}");
-    for stage in ["anatomy", "clean", "fit", "volume", "constraints", "skin"] {
+    for stage in STAGES {
         assert!(log.contains(&format!("{stage}: running")), "{log}");
     }
 
@@ -134,7 +146,14 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         in_region
     );
     assert!(counts["fem"].as_u64().unwrap() > 0 && counts["rigid"].as_u64().unwrap() > 0);
-    assert!(sr["max_anchor_surface_error_m"].as_f64().unwrap() < 1e-9);
+    assert!(
+        sr["max_anchor_surface_error_m"].as_f64().unwrap() < 5e-4,
+        "FE anchors sit on their cells' faces, within the quads' bulge"
+    );
+    assert!(
+        sr["max_natural_outside"].as_f64().unwrap() < 1e-12,
+        "every FE anchor inside its cell"
+    );
     let skin = read("skin.json");
     assert_eq!(
         skin["vertices"].as_array().unwrap().len() as u64,
@@ -144,10 +163,28 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         assert!(bind.join(f).is_file(), "{f}");
     }
 
+    // The bake and check stages: one model file with every part, and nape-check passes.
+    let bake = read("../bake/report.json");
+    let m = &bake["model"];
+    assert_eq!(m["fe_bodies"], 8, "{m}");
+    assert_eq!(m["bodies"], 13, "{m}");
+    assert_eq!(m["joints"], 10, "{m}");
+    assert_eq!(
+        m["simulated_skin_vertices"], sr["counts"]["bound"],
+        "every bound skin vertex is simulated"
+    );
+    for kind in ["epidermal", "connecting", "constraint", "crossed"] {
+        assert!(m["springs"][kind].as_u64().unwrap() > 0, "{kind}: {m}");
+    }
+    let model = nape_format::read_file(&out.path().join("bake/model.nape")).unwrap();
+    assert_eq!(model.fe_bodies.len(), 8);
+    let check = read("../check/report.json");
+    assert_eq!(check["ok"], true, "{}", check["violations"]);
+
     let second = run();
     let log2 = String::from_utf8_lossy(&second.stdout).into_owned();
     assert!(second.status.success(), "{log2}");
-    for stage in ["anatomy", "clean", "fit", "volume", "constraints", "skin"] {
+    for stage in STAGES {
         assert!(log2.contains(&format!("{stage}: up to date")), "{log2}");
     }
 }

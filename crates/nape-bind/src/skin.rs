@@ -576,20 +576,35 @@ fn anchor(body: &Body, v: u32, p: &Point, hit: &BodyHit) -> Option<VertexBinding
         } => {
             let cell = triangle_cell[hit.triangle];
             let c = &mesh.cells[cell as usize];
-            let e = embed(c.kind, &mesh.cell_points(c), &hit.point)?;
+            let nodes = mesh.cell_points(c);
+            let e = embed(c.kind, &nodes, &hit.point)?;
+            // On a hexahedron or wedge with non-planar quads the triangulated boundary bulges
+            // out of the cell; the anchor moves onto the cell's own face.
+            let natural = nape_volume::shape::clamp(c.kind, e.natural);
+            let q = nape_volume::shape::position(c.kind, &nodes, natural);
+            let (w, _) = nape_volume::shape::shape_functions(c.kind, natural);
             rec.kind = BindingKind::Fem;
             rec.element = Some(cell);
-            rec.weights = Some(e.weights);
-            rec.natural = Some(e.natural);
+            rec.weights = Some(w[..c.kind.node_count()].to_vec());
+            rec.natural = Some(natural);
+            rec.point = arr(&q);
+            rec.distance_m = (p - q).norm();
         }
     }
     Some(rec)
 }
 
+/// Largest distance an FE anchor, moved onto its cell's own face, may lie from the
+/// triangulated boundary it was projected onto: how far a non-planar quad face bulges from
+/// its two triangles, metres.
+pub const MAX_FACE_BULGE: f64 = 5e-4;
+
 /// Reconstructs every anchor from what the file stores and measures its distance to the
-/// surface it was projected onto; fails above 1e-9 m.
+/// surface it was projected onto: a rigid anchor must lie on it (1e-9 m), an FE anchor inside
+/// its element and within [`MAX_FACE_BULGE`] of it.
 fn verify(out: &mut SkinBinding, bodies: &Bodies) -> Result<(), BindError> {
-    let mut worst: f64 = 0.0;
+    let mut worst_rigid: f64 = 0.0;
+    let mut worst_fe: f64 = 0.0;
     let mut outside: f64 = 0.0;
     for rec in out
         .vertices
@@ -601,19 +616,23 @@ fn verify(out: &mut SkinBinding, bodies: &Bodies) -> Result<(), BindError> {
         };
         let q = reconstruct(body, rec.local, rec.element, rec.weights.as_deref());
         let d = body.closest(&q).map_or(f64::INFINITY, |h| h.distance);
-        worst = worst.max(d);
         if let (BodyKind::Fe { mesh, .. }, Some(e), Some(n)) =
             (&body.kind, rec.element, rec.natural)
         {
+            worst_fe = worst_fe.max(d);
             let kind = mesh.cells[e as usize].kind;
             outside = outside.max(nape_volume::shape::outside(kind, n));
+        } else {
+            worst_rigid = worst_rigid.max(d);
         }
     }
-    out.max_anchor_surface_error_m = worst;
+    out.max_anchor_surface_error_m = worst_rigid.max(worst_fe);
     out.max_natural_outside = outside;
-    if worst > 1e-9 {
+    if worst_rigid > 1e-9 || worst_fe > MAX_FACE_BULGE || outside > 1e-12 {
         return Err(BindError::Check(format!(
-            "an anchor lies {worst:.3e} m from the surface it was projected onto (limit 1e-9 m)"
+            "an anchor lies off the surface it was projected onto: rigid {worst_rigid:.3e} m \
+             (limit 1e-9 m), FE {worst_fe:.3e} m (limit {MAX_FACE_BULGE:e} m), natural \
+             coordinates {outside:.3e} outside the element (limit 1e-12)"
         )));
     }
     Ok(())

@@ -96,6 +96,60 @@ pub fn outside(kind: CellKind, n: [f64; 3]) -> f64 {
     }
 }
 
+/// The point of the reference element nearest to `n` (in natural coordinates): `n` itself
+/// when inside, else its projection — onto the simplex for a tet, onto the triangle and the
+/// `ζ` range for a wedge, onto the cube for a hexahedron. Embedding a point that lies on a
+/// cell's triangulated boundary can land just outside a hexahedron or wedge whose quad faces
+/// are not planar; clamping puts it on the cell's own face.
+pub fn clamp(kind: CellKind, n: [f64; 3]) -> [f64; 3] {
+    let triangle = |r: f64, s: f64| -> (f64, f64) {
+        // Euclidean projection onto {r ≥ 0, s ≥ 0, r + s ≤ 1}.
+        if r >= 0.0 && s >= 0.0 && r + s <= 1.0 {
+            return (r, s);
+        }
+        let on_hyp = {
+            let t = ((r - s + 1.0) / 2.0).clamp(0.0, 1.0);
+            (t, 1.0 - t)
+        };
+        let candidates = [(r.clamp(0.0, 1.0), 0.0), (0.0, s.clamp(0.0, 1.0)), on_hyp];
+        candidates
+            .into_iter()
+            .min_by(|a, b| {
+                let da = (a.0 - r).powi(2) + (a.1 - s).powi(2);
+                let db = (b.0 - r).powi(2) + (b.1 - s).powi(2);
+                da.total_cmp(&db)
+            })
+            .unwrap_or((r, s))
+    };
+    match kind {
+        CellKind::Hex8 => n.map(|x| x.clamp(-1.0, 1.0)),
+        CellKind::Wedge6 => {
+            let (r, s) = triangle(n[0], n[1]);
+            [r, s, n[2].clamp(-1.0, 1.0)]
+        }
+        CellKind::Tet4 => {
+            // Projection of (λ0, λ1, λ2, λ3) onto the probability simplex.
+            let l = [1.0 - n[0] - n[1] - n[2], n[0], n[1], n[2]];
+            if l.iter().all(|&x| x >= 0.0) {
+                return n;
+            }
+            let mut sorted = l;
+            sorted.sort_by(|a, b| b.total_cmp(a));
+            let mut sum = 0.0;
+            let mut theta = 0.0;
+            for (k, &x) in sorted.iter().enumerate() {
+                sum += x;
+                let t = (sum - 1.0) / (k + 1) as f64;
+                if x - t > 0.0 {
+                    theta = t;
+                }
+            }
+            let p = l.map(|x| (x - theta).max(0.0));
+            [p[1], p[2], p[3]]
+        }
+    }
+}
+
 /// Maps natural coordinates to a position: `Σ Nᵢ(n) xᵢ`.
 pub fn position(kind: CellKind, nodes: &[Point], n: [f64; 3]) -> Point {
     let (w, _) = shape_functions(kind, n);
@@ -189,6 +243,28 @@ mod tests {
             Point::new(1.2, 0.0, 1.1),
             Point::new(0.0, 1.1, 0.9),
         ]
+    }
+
+    #[test]
+    fn clamping_projects_onto_the_reference_element_and_keeps_inside_points() {
+        for (kind, inside) in [
+            (CellKind::Hex8, [0.3, -0.9, 1.0]),
+            (CellKind::Wedge6, [0.2, 0.3, -0.5]),
+            (CellKind::Tet4, [0.1, 0.2, 0.3]),
+        ] {
+            assert_eq!(clamp(kind, inside), inside);
+        }
+        assert_eq!(clamp(CellKind::Hex8, [1.02, -1.5, 0.0]), [1.0, -1.0, 0.0]);
+        let w = clamp(CellKind::Wedge6, [0.7, 0.5, 1.1]);
+        assert!((w[0] - 0.6).abs() < 1e-12 && (w[1] - 0.4).abs() < 1e-12 && w[2] == 1.0);
+        assert_eq!(clamp(CellKind::Wedge6, [-0.1, 0.5, 0.0]), [0.0, 0.5, 0.0]);
+        let t = clamp(CellKind::Tet4, [0.5, 0.5, 0.2]);
+        assert!(outside(CellKind::Tet4, t) < 1e-15, "{t:?}");
+        assert!(
+            (t[0] - 0.4).abs() < 1e-12 && (t[1] - 0.4).abs() < 1e-12 && (t[2] - 0.2).abs() < 1e-12
+        );
+        let t = clamp(CellKind::Tet4, [-0.1, 0.3, 0.3]);
+        assert!(outside(CellKind::Tet4, t) < 1e-15 && t[0] == 0.0, "{t:?}");
     }
 
     #[test]

@@ -226,7 +226,14 @@ fn skin_binds_the_region_and_marks_the_rest_static() {
     assert_eq!(r["counts"]["rigid"], 0);
     assert_eq!(r["counts"]["static_vertices"], stat);
     assert_eq!(r["counts"]["unbound"], 0);
-    assert!(r["max_anchor_surface_error_m"].as_f64().unwrap() < 1e-9);
+    assert!(
+        r["max_anchor_surface_error_m"].as_f64().unwrap() < 5e-4,
+        "FE anchors sit on their cells' faces, within the quads' bulge"
+    );
+    assert!(
+        r["max_natural_outside"].as_f64().unwrap() < 1e-12,
+        "every FE anchor inside its cell"
+    );
     assert!(out.with_extension("vtu").is_file());
 }
 

@@ -28,6 +28,10 @@ pub struct Pipeline {
     /// Parameters of the skin-binding stage.
     #[serde(default)]
     pub skin: SkinStage,
+    /// Parameters of the bake stage, read by `nape-bake` itself from the pipeline file
+    /// (docs/baked-format.md, "Baking"); `tables` names an input directory.
+    #[serde(default)]
+    pub bake: toml::Table,
 }
 
 /// Name and description of a pipeline.
@@ -147,7 +151,16 @@ pub struct Stage {
 }
 
 /// Every stage name, in order.
-pub const STAGES: [&str; 6] = ["anatomy", "clean", "fit", "volume", "constraints", "skin"];
+pub const STAGES: [&str; 8] = [
+    "anatomy",
+    "clean",
+    "fit",
+    "volume",
+    "constraints",
+    "skin",
+    "bake",
+    "check",
+];
 
 /// What every stage builder needs: where relative paths in the pipeline file start, and the
 /// output root.
@@ -209,7 +222,9 @@ impl Pipeline {
         let volume = self.volume_stage(&cx, &clean.out_dir);
         let constraints = self.constraints_stage(&cx, &clean.out_dir, &volume.out_dir);
         let skin = self.skin_stage(&cx, &clean.out_dir, &fit.out_dir, &volume.out_dir);
-        stages.extend([clean, fit, volume, constraints, skin]);
+        let bake = self.bake_stage(&cx, pipeline_path, [&clean, &fit, &volume, &skin]);
+        let check = check_stage(&cx, &bake.out_dir);
+        stages.extend([clean, fit, volume, constraints, skin, bake, check]);
         debug_assert!(stages.iter().all(|s| STAGES.contains(&s.name)));
         Ok(stages)
     }
@@ -395,6 +410,57 @@ impl Pipeline {
     }
 }
 
+impl Pipeline {
+    /// `nape-bake --pipeline <P> --artifacts <OUT> --out <OUT>/bake/model.nape --report
+    /// <OUT>/bake/report.json`: keyed by the pipeline file (its `[bake]` section), the tables
+    /// directory if it names one, and the outputs of the stages it reads.
+    fn bake_stage(&self, cx: &Paths<'_>, pipeline_path: &Path, reads: [&Stage; 4]) -> Stage {
+        let out_dir = cx.out.join("bake");
+        let args = vec![
+            "--pipeline".into(),
+            path_arg(pipeline_path),
+            "--artifacts".into(),
+            path_arg(cx.out),
+            "--out".into(),
+            path_arg(&out_dir.join("model.nape")),
+            "--report".into(),
+            path_arg(&out_dir.join("report.json")),
+        ];
+        let mut inputs = vec![pipeline_path.to_path_buf()];
+        inputs.extend(reads.iter().map(|s| s.out_dir.clone()));
+        inputs.dedup();
+        if let Some(tables) = self.bake.get("tables").and_then(|t| t.as_str()) {
+            inputs.push(cx.resolve(Path::new(tables)));
+        }
+        Stage {
+            name: "bake",
+            tool: "nape-bake",
+            args,
+            inputs,
+            out_dir,
+            outputs: Vec::new(),
+        }
+    }
+}
+
+/// `nape-check <OUT>/bake/model.nape --report <OUT>/check/report.json`: fails the pipeline
+/// when the baked model breaks an invariant.
+fn check_stage(cx: &Paths<'_>, bake_dir: &Path) -> Stage {
+    let out_dir = cx.out.join("check");
+    Stage {
+        name: "check",
+        tool: "nape-check",
+        args: vec![
+            path_arg(&bake_dir.join("model.nape")),
+            "--report".into(),
+            path_arg(&out_dir.join("report.json")),
+        ],
+        inputs: vec![bake_dir.to_path_buf()],
+        out_dir,
+        outputs: Vec::new(),
+    }
+}
+
 /// `nape-phantom --out <OUT>/anatomy --resolution N --seed S [--dirty]`.
 fn phantom_stage(cx: &Paths<'_>, ph: &PhantomStage) -> Stage {
     let out_dir = cx.out.join("anatomy");
@@ -480,7 +546,18 @@ mod tests {
             .stages(Path::new("/p/x.toml"), None, Path::new("/o"))
             .unwrap_or_default();
         let names: Vec<&str> = stages.iter().map(|s| s.name).collect();
-        assert_eq!(names, ["clean", "fit", "volume", "constraints", "skin"]);
+        assert_eq!(
+            names,
+            [
+                "clean",
+                "fit",
+                "volume",
+                "constraints",
+                "skin",
+                "bake",
+                "check"
+            ]
+        );
         assert_eq!(stages[0].inputs, [PathBuf::from("/p/a")]);
     }
 }
