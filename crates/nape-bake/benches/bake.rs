@@ -22,7 +22,8 @@ fn root() -> PathBuf {
 }
 
 fn from_env(var: &str, default: &str) -> PathBuf {
-    std::env::var_os(var).map_or_else(|| root().join(default), PathBuf::from)
+    // Relative paths are taken from the workspace root (benches run in the crate directory).
+    root().join(std::env::var_os(var).map_or_else(|| PathBuf::from(default), PathBuf::from))
 }
 
 fn bench(c: &mut Criterion) {
