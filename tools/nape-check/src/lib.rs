@@ -26,7 +26,7 @@ mod geometry;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use nape_format::{FormatError, Model};
+use nape_format::{DigestStatus, FormatError, Model};
 use serde::{Deserialize, Serialize};
 
 /// Every invariant `nape-check` checks, in report order. The serialized (snake_case) names
@@ -608,7 +608,12 @@ pub fn check(model: &Model, options: &CheckOptions) -> CheckReport {
 /// error: there is no model to check.
 pub fn check_bytes(bytes: &[u8], options: &CheckOptions) -> Result<CheckReport, FormatError> {
     let (model, _manifest, digest) = nape_format::read_unchecked(bytes)?;
-    Ok(checks::run(&model, options, Some(&digest)))
+    Ok(check_decoded(&model, &digest, options))
+}
+
+/// Checks a model that [`nape_format::read_unchecked`] decoded, with its digest status.
+pub fn check_decoded(model: &Model, digest: &DigestStatus, options: &CheckOptions) -> CheckReport {
+    checks::run(model, options, Some(digest))
 }
 
 /// Reads and checks a `.nape` file.

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use nape_check::{CheckError, CheckOptions, CheckReport, check_bytes};
+use nape_check::{CheckError, CheckOptions, CheckReport, check_decoded};
 
 /// Check a baked nape model: structure, digest, finite values, index ranges, positive
 /// masses, inertias and element volumes, spring and actuator parameters, anchors inside
@@ -103,19 +103,24 @@ fn main() -> ExitCode {
         .and_then(|bytes| {
             let read_s = t.elapsed().as_secs_f64();
             let t = Instant::now();
-            let report = check_bytes(&bytes, &options).map_err(|source| CheckError::Format {
-                path: name.clone(),
-                source,
-            });
+            let decoded =
+                nape_format::read_unchecked(&bytes).map_err(|source| CheckError::Format {
+                    path: name.clone(),
+                    source,
+                })?;
+            let decode_s = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let report = check_decoded(&decoded.0, &decoded.2, &options);
             if cli.timing {
                 eprintln!(
-                    "nape-check: {name}: {} bytes read in {:.2} ms, decoded and checked in {:.2} ms",
+                    "nape-check: {name}: {} bytes read in {:.1} ms, decoded (with the digest) in {:.1} ms, checked in {:.1} ms",
                     bytes.len(),
                     read_s * 1e3,
+                    decode_s * 1e3,
                     t.elapsed().as_secs_f64() * 1e3
                 );
             }
-            report
+            Ok(report)
         });
     let (report, code) = match outcome {
         Ok(mut report) => {
