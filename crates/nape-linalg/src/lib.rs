@@ -37,6 +37,8 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymmetricOrdering,
     factorize_symbolic_cholesky,
@@ -331,6 +333,55 @@ fn symbolic_of(m: &SymMatrix) -> Result<SymbolicCholesky<usize>, LinalgError> {
     .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
 }
 
+/// The symbolic factorization of a KKT matrix whose last `n - n_primal` unknowns are
+/// multipliers: AMD on the primal block, the multipliers eliminated last. The primal block
+/// (SPD) is then factored first and the multipliers see its Schur complement, which is
+/// stable for any size of the regularisation; eliminating a multiplier row early (as AMD on
+/// the whole matrix may) divides by its tiny diagonal and wrecks the primal pivots.
+fn symbolic_kkt(m: &SymMatrix, n_primal: usize) -> Result<SymbolicCholesky<usize>, LinalgError> {
+    let n = m.dim();
+    check_dim(n, n.max(n_primal))?;
+    let mut col_ptr = Vec::with_capacity(n_primal + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for c in 0..n_primal {
+        for k in m.col_ptr[c]..m.col_ptr[c + 1] {
+            if m.row_idx[k] < n_primal {
+                row_idx.push(m.row_idx[k]);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    let mut fwd = vec![0usize; n];
+    let mut inv = vec![0usize; n];
+    if n_primal > 0 {
+        let sub =
+            SymbolicSparseColMatRef::new_checked(n_primal, n_primal, &col_ptr, None, &row_idx);
+        let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n_primal, row_idx.len()))
+            .map_err(|_| LinalgError::Analysis("out of memory".into()))?;
+        amd::order(
+            &mut fwd[..n_primal],
+            &mut inv[..n_primal],
+            sub,
+            amd::Control::default(),
+            MemStack::new(&mut mem),
+        )
+        .map_err(|e| LinalgError::Analysis(format!("{e:?}")))?;
+    }
+    for i in n_primal..n {
+        fwd[i] = i;
+        inv[i] = i;
+    }
+    let perm = PermRef::new_checked(&fwd, &inv, n);
+    factorize_symbolic_cholesky(
+        m.faer().symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Custom(perm),
+        CholeskySymbolicParams::default(),
+    )
+    .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
+}
+
 fn check_finite(m: &SymMatrix) -> Result<(), LinalgError> {
     match m.first_non_finite() {
         Some(slot) => Err(LinalgError::NonFinite { slot }),
@@ -378,7 +429,22 @@ impl Ldlt {
         if let Some(s) = &signs {
             check_dim(pattern.dim(), s.len())?;
         }
-        let symbolic = symbolic_of(pattern)?;
+        Self::with_symbolic(symbolic_of(pattern)?, signs)
+    }
+
+    /// Analyses the pattern of a KKT matrix `[A Gᵀ; G −D]` whose first `n_primal` unknowns
+    /// are primal (A SPD, expected pivots positive) and the rest multipliers (D ≥ 0,
+    /// expected pivots negative), ordering the multipliers last (see [`Ldlt`]).
+    pub fn new_kkt(pattern: &SymMatrix, n_primal: usize) -> Result<Ldlt, LinalgError> {
+        let n = pattern.dim();
+        let signs = (0..n).map(|i| if i < n_primal { 1 } else { -1 }).collect();
+        Self::with_symbolic(symbolic_kkt(pattern, n_primal)?, Some(signs))
+    }
+
+    fn with_symbolic(
+        symbolic: SymbolicCholesky<usize>,
+        signs: Option<Vec<i8>>,
+    ) -> Result<Ldlt, LinalgError> {
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),

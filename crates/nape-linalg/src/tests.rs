@@ -187,6 +187,30 @@ fn regularised_ldlt_solves_kkt_systems_like_dense_lu() {
 }
 
 #[test]
+fn kkt_ordering_survives_tiny_regularisation_that_breaks_plain_amd() {
+    // Constraint rows with diagonal −1e-12 on a primal block with entries of order 1e3:
+    // eliminating a row first turns the primal pivots into 1e15-sized numbers.
+    let (n, m) = (300, 20);
+    let (mut e, _) = kkt(n, m, 21, 1e-12);
+    for x in e.iter_mut() {
+        if x.0 < n && x.1 < n {
+            x.2 *= 1e3;
+        }
+    }
+    let a = assemble(n + m, &e);
+    let mut ldlt = Ldlt::new_kkt(a.matrix(), n).expect("symbolic");
+    ldlt.factorize(a.matrix()).expect("numeric");
+    let b = rhs(n + m, 22);
+    let want = dense(a.matrix())
+        .lu()
+        .solve(&DVector::from_row_slice(&b))
+        .expect("dense");
+    let mut x = b.clone();
+    ldlt.solve_in_place(&mut x);
+    assert!(max_diff(&x, &want) < 1e-8 * want.amax().max(1.0));
+}
+
+#[test]
 fn redundant_constraints_are_regularised_not_fatal() {
     // Two identical constraint rows: the KKT matrix is singular; the regularised factor
     // still gives a solution satisfying the (consistent) constraints.

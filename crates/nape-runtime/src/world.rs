@@ -851,8 +851,7 @@ impl World {
                 }
                 row.diag = m.slot(ndof + r, ndof + r).unwrap_or(usize::MAX);
             }
-            let signs = (0..n).map(|i| if i < ndof { 1 } else { -1 }).collect();
-            world.ldlt = Some(Ldlt::new(m, Some(signs))?);
+            world.ldlt = Some(Ldlt::new_kkt(m, ndof)?);
             world.asm = Some(asm);
         }
         world.evaluate(None, true, None);

@@ -1,0 +1,96 @@
+//! Loads a baked model (`.nape`) and steps its scene, printing the model's size and the
+//! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
+//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton]`. The runtime library itself reads no
+//! files; this example does, through `nape_format::read_file`.
+
+use std::time::Instant;
+
+use nape_runtime::{Integrator, LinearSolver, Options, World};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args
+        .get(1)
+        .ok_or("usage: step_model FILE [STEPS] [dt] [be|tr] [direct|stale:N] [newton]")?;
+    let steps: usize = args.get(2).map_or(Ok(60), |s| s.parse())?;
+    let dt: f64 = args.get(3).map_or(Ok(1.0 / 60.0), |s| s.parse())?;
+    let integrator = match args.get(4).map(String::as_str) {
+        Some("be") => Integrator::BackwardEuler,
+        _ => Integrator::Trapezoidal,
+    };
+    let linear_solver = match args.get(5).map(String::as_str) {
+        Some(s) if s.starts_with("stale") => LinearSolver::StaleFactor {
+            refactor_every: s.trim_start_matches("stale:").parse().unwrap_or(10),
+            max_iterations: 30,
+            tolerance: 1e-8,
+        },
+        _ => LinearSolver::Direct,
+    };
+    let newton: usize = args.get(6).map_or(Ok(0), |s| s.parse())?;
+    let t = Instant::now();
+    let model = nape_format::read_file(std::path::Path::new(path))?;
+    let read = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let options = Options {
+        integrator,
+        linear_solver,
+        newton_iterations: newton,
+        newton_tolerance: 1e-8,
+        ..Options::default()
+    };
+    let mut world = World::new(&model, options)?;
+    let build = t.elapsed().as_secs_f64();
+    let elements: usize = model.fe_bodies.iter().map(|f| f.element_kinds.len()).sum();
+    let (nnz, factor) = world.system_size();
+    println!(
+        "{path}: {} bodies, {} joints, {} FE bodies ({elements} elements), {} springs, {} actuators, {} skin vertices ({} particles); {} unknowns + {} constraint rows; KKT nnz {nnz}, factor nnz {factor}",
+        model.bodies.len(),
+        model.joints.len(),
+        model.fe_bodies.len(),
+        model.springs.len(),
+        model.actuators.len(),
+        model.skin.vertices.len(),
+        world.particle_count(),
+        world.dofs(),
+        world.constraint_rows(),
+    );
+    println!(
+        "read {read:.3} s, World::new {build:.3} s; {integrator:?}, {linear_solver:?}, newton {newton}, dt {dt}"
+    );
+    let (mut assemble, mut factor_s, mut solve, mut factorizations, mut iterations) =
+        (0.0, 0.0, 0.0, 0, 0);
+    let mut skin0 = Vec::new();
+    world.skin_positions(&mut skin0);
+    let t = Instant::now();
+    let mut inverted = 0;
+    for s in 0..steps {
+        let r = world.step(dt).map_err(|e| format!("step {s}: {e}"))?;
+        assemble += r.assemble_seconds;
+        factor_s += r.factor_seconds;
+        solve += r.solve_seconds;
+        factorizations += r.factorizations;
+        iterations += r.linear_iterations;
+        inverted = inverted.max(r.inverted_elements);
+    }
+    let wall = t.elapsed().as_secs_f64();
+    let mut skin = Vec::new();
+    world.skin_positions(&mut skin);
+    let moved = skin
+        .iter()
+        .zip(&skin0)
+        .map(|(a, b)| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max);
+    let n = steps as f64;
+    println!(
+        "{steps} steps in {wall:.3} s: {:.1} steps/s; per step: assemble {:.2} ms, factor {:.2} ms ({factorizations} factorizations), solve {:.2} ms ({iterations} GMRES iterations); max inverted {inverted}; skin moved up to {:.1} mm; energy {:?}",
+        n / wall,
+        1e3 * assemble / n,
+        1e3 * factor_s / n,
+        1e3 * solve / n,
+        1e3 * moved,
+        world.energy(),
+    );
+    Ok(())
+}
