@@ -1,7 +1,8 @@
 //! The real anatomy end to end: `nape run pipelines/bodyparts3d-neck.toml` on BodyParts3D
 //! with the MakeHuman skin must fit the skin around every bone and muscle of the neck, bind
 //! every skin vertex of the neck region, tie every FE muscle to bones at both of its ends,
-//! and put every anchor on the surface it was projected onto (issue 4's bar).
+//! put every anchor on the surface it was projected onto (issue 4's bar), and bake into
+//! models that nape-check passes, full and for two scenes (issue 5's).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -73,4 +74,42 @@ fn the_fitted_makehuman_skin_encloses_and_binds_the_bodyparts3d_neck() {
     assert_eq!(cons["missing_ends"].as_array().unwrap().len(), 0, "{cons}");
     assert_eq!(cons["muscles"].as_array().unwrap().len(), 8);
     assert!(cons["max_anchor_surface_error_m"].as_f64().unwrap() < 1e-9);
+
+    // The neck bakes, and nape-check passes on it (the pipeline's check stage) and on the
+    // flexion and jaw-opening bakes, which are smaller.
+    let check = read(&out.path().join("check/report.json"));
+    assert_eq!(check["ok"], true, "{}", check["violations"]);
+    let full = std::fs::metadata(out.path().join("bake/model.nape"))
+        .unwrap()
+        .len();
+    for scene in ["flexion", "jaw-open"] {
+        let model = out.path().join(format!("{scene}.nape"));
+        let bake = Command::new(tool("nape-bake").unwrap())
+            .arg("--pipeline")
+            .arg(workspace_root().join("pipelines/bodyparts3d-neck.toml"))
+            .arg("--artifacts")
+            .arg(out.path())
+            .arg("--scene")
+            .arg(workspace_root().join(format!("pipelines/scenes/{scene}.toml")))
+            .arg("--out")
+            .arg(&model)
+            .output()
+            .unwrap();
+        assert!(
+            bake.status.success(),
+            "{}",
+            String::from_utf8_lossy(&bake.stderr)
+        );
+        assert!(std::fs::metadata(&model).unwrap().len() < full, "{scene}");
+        let check = Command::new(tool("nape-check").unwrap())
+            .arg(&model)
+            .output()
+            .unwrap();
+        assert_eq!(
+            check.status.code(),
+            Some(0),
+            "{scene}: {}",
+            String::from_utf8_lossy(&check.stdout)
+        );
+    }
 }
