@@ -420,6 +420,7 @@ pub struct Ldlt {
     delta: f64,
     mem: MemBuffer,
     factored: bool,
+    par: Par,
 }
 
 impl Ldlt {
@@ -459,7 +460,27 @@ impl Ldlt {
             delta: 1e-8,
             mem,
             factored: false,
+            par: Par::Seq,
         })
+    }
+
+    /// Threads for the numeric factorization and the solves (1: sequential; more uses
+    /// faer's rayon parallelism on the supernodes).
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), LinalgError> {
+        let par = if threads <= 1 {
+            Par::Seq
+        } else {
+            Par::rayon(threads)
+        };
+        let req = StackReq::any_of(&[
+            self.symbolic
+                .factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+            self.symbolic.solve_in_place_scratch::<f64>(1, par),
+        ]);
+        self.mem =
+            MemBuffer::try_new(req).map_err(|_| LinalgError::Analysis("out of memory".into()))?;
+        self.par = par;
+        Ok(())
     }
 
     /// Sets the regularisation thresholds (defaults `epsilon = 1e-13`, `delta = 1e-8`):
@@ -509,7 +530,7 @@ impl Ldlt {
                 m.faer(),
                 Side::Lower,
                 reg,
-                Par::Seq,
+                self.par,
                 stack,
                 Default::default(),
             )
@@ -534,7 +555,7 @@ impl Ldlt {
         lref.solve_in_place_with_conj(
             Conj::No,
             MatMut::from_column_major_slice_mut(rhs, n, 1),
-            Par::Seq,
+            self.par,
             stack,
         );
     }

@@ -1,6 +1,6 @@
 //! Loads a baked model (`.nape`) and steps its scene, printing the model's size and the
 //! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
-//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton]`. The runtime library itself reads no
+//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton] [threads] [end|noend]`. The runtime library itself reads no
 //! files; this example does, through `nape_format::read_file`.
 
 use std::time::Instant;
@@ -27,6 +27,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => LinearSolver::Direct,
     };
     let newton: usize = args.get(6).map_or(Ok(0), |s| s.parse())?;
+    let threads: usize = args.get(7).map_or(Ok(1), |s| s.parse())?;
+    let end_eval = args.get(8).is_none_or(|s| s != "noend");
     let t = Instant::now();
     let model = nape_format::read_file(std::path::Path::new(path))?;
     let read = t.elapsed().as_secs_f64();
@@ -36,6 +38,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         linear_solver,
         newton_iterations: newton,
         newton_tolerance: 1e-8,
+        threads,
+        end_of_step_evaluation: end_eval,
         ..Options::default()
     };
     let mut world = World::new(&model, options)?;

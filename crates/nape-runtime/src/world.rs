@@ -153,7 +153,9 @@ pub enum LinearSolver {
     },
 }
 
-/// Stepping options.
+/// Stepping options. The default integrator is backward Euler: trapezoidal (the paper's)
+/// rings on the baked models' stiff, tiny-mass FE nodes and blew up after about 20 steps at
+/// 1/60 s on both the phantom and the BodyParts3D neck (docs/runtime.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Options {
     /// The integrator.
@@ -177,6 +179,9 @@ pub struct Options {
     pub fail_on_inversion: bool,
     /// Active-set passes for joint limits per Newton iteration.
     pub max_limit_passes: usize,
+    /// Threads for the numeric factorization and solves (1: sequential). Force evaluation
+    /// and assembly are sequential.
+    pub threads: usize,
     /// Project the positions back onto the joint constraints after every step (one more
     /// solve with the step's factorization).
     pub post_stabilization: bool,
@@ -188,7 +193,7 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            integrator: Integrator::Trapezoidal,
+            integrator: Integrator::BackwardEuler,
             newton_iterations: 0,
             newton_tolerance: 1e-7,
             fail_on_newton: false,
@@ -198,6 +203,7 @@ impl Default for Options {
             max_speed: 100.0,
             fail_on_inversion: false,
             max_limit_passes: 4,
+            threads: 1,
             post_stabilization: true,
             end_of_step_evaluation: true,
         }
@@ -375,6 +381,8 @@ pub struct World {
     x: Vec<Vector3<f64>>,
     v: Vec<Vector3<f64>>,
     mass: Vec<f64>,
+    /// Rayleigh mass-proportional damping of each particle's FE body (0 for skin), 1/s.
+    alpha: Vec<f64>,
     x0: Vec<Vector3<f64>>,
     v0: Vec<Vector3<f64>>,
     fe_node_offsets: Vec<usize>,
@@ -412,6 +420,19 @@ pub struct World {
     inverted: usize,
     eval_scratch: ElementEval,
     terms: Vec<Term>,
+    free_components: Vec<FreeComponent>,
+}
+
+/// A connected piece of an FE body that no spring, actuator or skin binding touches: it
+/// moves under gravity and damping alone (a meshing or binding defect, usually).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FreeComponent {
+    /// FE body index.
+    pub fe_body: usize,
+    /// Nodes in the piece.
+    pub nodes: usize,
+    /// Its mass, kg.
+    pub mass: f64,
 }
 
 impl std::fmt::Debug for World {
@@ -460,9 +481,11 @@ impl World {
         let mut x = Vec::new();
         let mut mass = Vec::new();
         let mut fe_node_offsets = Vec::new();
+        let mut alpha = Vec::new();
         for (f, fe) in model.fe_bodies.iter().enumerate() {
             fe_node_offsets.push(x.len());
             for (i, (p, &m)) in fe.nodes.iter().zip(&fe.node_masses).enumerate() {
+                alpha.push(fe.material.rayleigh_alpha);
                 if m.is_nan() || m <= 0.0 {
                     return unsupported(format!(
                         "FE body {f} node {i} has mass {m} (must be positive)"
@@ -528,6 +551,7 @@ impl World {
                 skin_particle[i] = Some(x.len());
                 x.push(v3(skin.vertices[i]));
                 mass.push(m);
+                alpha.push(0.0);
             }
         }
         let np = x.len();
@@ -790,6 +814,7 @@ impl World {
             v0: vec![Vector3::zeros(); np],
             x,
             mass,
+            alpha,
             fe_node_offsets,
             elements,
             bodies0: bodies.clone(),
@@ -821,7 +846,9 @@ impl World {
             inverted: 0,
             eval_scratch: ElementEval::default(),
             terms: Vec::new(),
+            free_components: Vec::new(),
         };
+        world.free_components = world.find_free_components(model);
         world.pose_kinematic(0.0, None);
         world.update_activations(0.0);
         world.bodies0 = world.bodies.clone();
@@ -851,7 +878,9 @@ impl World {
                 }
                 row.diag = m.slot(ndof + r, ndof + r).unwrap_or(usize::MAX);
             }
-            world.ldlt = Some(Ldlt::new_kkt(m, ndof)?);
+            let mut ldlt = Ldlt::new_kkt(m, ndof)?;
+            ldlt.set_threads(world.options.threads)?;
+            world.ldlt = Some(ldlt);
             world.asm = Some(asm);
         }
         world.evaluate(None, true, None);
@@ -886,6 +915,66 @@ impl World {
             }
             _ => None,
         }
+    }
+
+    /// Connected pieces of the FE bodies that nothing holds (found at load).
+    fn find_free_components(&self, model: &Model) -> Vec<FreeComponent> {
+        let np = self.x.len();
+        let mut parent: Vec<usize> = (0..np).collect();
+        fn find(p: &mut [usize], mut i: usize) -> usize {
+            while p[i] != i {
+                p[i] = p[p[i]];
+                i = p[i];
+            }
+            i
+        }
+        for e in &self.elements {
+            let n = e.element.kind().node_count();
+            for k in 1..n {
+                let a = find(&mut parent, e.nodes[0] as usize);
+                let b = find(&mut parent, e.nodes[k] as usize);
+                parent[a] = b;
+            }
+        }
+        let mut held = vec![false; np];
+        let lines = self
+            .springs
+            .iter()
+            .map(|(l, _)| *l)
+            .chain(self.actuators.iter().map(|(l, _)| *l));
+        for line in lines {
+            for p in [line.a, line.b] {
+                if let Point::Particles { n, idx, .. } = self.points[p] {
+                    for &i in &idx[..n] {
+                        held[i as usize] = true;
+                    }
+                }
+            }
+        }
+        let fe_nodes = *self.fe_node_offsets.last().unwrap_or(&0);
+        let mut comps: std::collections::BTreeMap<usize, (bool, usize, f64)> = Default::default();
+        for i in 0..fe_nodes {
+            let r = find(&mut parent, i);
+            let c = comps.entry(r).or_insert((false, 0, 0.0));
+            c.0 |= held[i];
+            c.1 += 1;
+            c.2 += self.mass[i];
+        }
+        let _ = model;
+        comps
+            .iter()
+            .filter(|(_, c)| !c.0)
+            .map(|(&root, c)| FreeComponent {
+                fe_body: self.fe_node_offsets.partition_point(|&o| o <= root) - 1,
+                nodes: c.1,
+                mass: c.2,
+            })
+            .collect()
+    }
+
+    /// Connected pieces of FE bodies that no spring or actuator holds: they fall freely.
+    pub fn free_fe_components(&self) -> &[FreeComponent] {
+        &self.free_components
     }
 
     // ---------------------------------------------------------------- inputs
@@ -1328,16 +1417,18 @@ impl World {
         let mut potential = 0.0;
         let mut kinetic = 0.0;
         // Masses and gravity.
+        // Rayleigh's α M term with the system's (the model's) masses, once per particle.
         for p in 0..self.x.len() {
             let m = self.mass[p];
+            let am = self.alpha[p] * m;
             for c in 0..3 {
-                self.force[3 * p + c] += m * g[c];
+                self.force[3 * p + c] += m * g[c] - am * self.v[p][c];
             }
             potential -= m * g.dot(&self.x[p]);
             kinetic += 0.5 * m * self.v[p].norm_squared();
-            if let Some((a, _)) = asm.as_mut() {
+            if let Some((a, hth)) = asm.as_mut() {
                 for c in 0..3 {
-                    a.add(3 * p + c, 3 * p + c, m);
+                    a.add(3 * p + c, 3 * p + c, m + *hth * am);
                 }
             }
         }
@@ -1383,17 +1474,26 @@ impl World {
                 inverted += 1;
             }
             let rot = out.polar.rotation;
-            e.element.damping(
-                &rot,
-                &vs[..n],
-                e.rayleigh,
-                &mut damp[..n],
-                if asm.is_some() {
-                    Some(&mut cblk[..n * n])
-                } else {
-                    None
-                },
-            );
+            if asm.is_some() {
+                // β R K Rᵀ: the warped tangent is R K Rᵀ already (α M is per particle).
+                let beta = e.rayleigh.beta;
+                for i in 0..n {
+                    let mut f = Vector3::zeros();
+                    for j in 0..n {
+                        let c = out.tangent[i * n + j] * beta;
+                        f -= c * vs[j];
+                        cblk[i * n + j] = c;
+                    }
+                    damp[i] = f;
+                }
+            } else {
+                let rayleigh = Rayleigh {
+                    alpha: 0.0,
+                    beta: e.rayleigh.beta,
+                };
+                e.element
+                    .damping(&rot, &vs[..n], rayleigh, &mut damp[..n], None);
+            }
             if energy {
                 let rest = e.element.rest_positions();
                 let rt = rot.transpose();
@@ -1739,7 +1839,14 @@ impl World {
             fresh = true;
         }
         let t = Instant::now();
-        sol.iter_mut().for_each(|s| *s = 0.0);
+        // A fresh factor: one triangular solve (GMRES then only checks the residual, one
+        // product, and polishes if regularised pivots made it inexact).
+        if fresh {
+            sol.copy_from_slice(rhs);
+            ldlt.solve_in_place(sol);
+        } else {
+            sol.iter_mut().for_each(|s| *s = 0.0);
+        }
         let mut info = gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget);
         report.linear_iterations += info.iterations;
         if !info.converged && !fresh {

@@ -339,6 +339,36 @@ fn hanging_box(k: f64) -> (Model, crate::common::Mesh, Vec<usize>) {
 }
 
 #[test]
+fn an_fe_piece_that_nothing_holds_is_reported_and_falls() {
+    let (mut model, _, _) = hanging_box(2.0e3);
+    // A loose hex below the box, in the same FE body.
+    let fe = &mut model.fe_bodies[0];
+    let base = fe.nodes.len() as u32;
+    for k in 0..2 {
+        for (x, y) in [(0.0, 0.0), (0.01, 0.0), (0.01, 0.01), (0.0, 0.01)] {
+            fe.nodes.push([x, y, -0.05 + 0.01 * k as f64]);
+            fe.node_masses.push(1e-4);
+        }
+    }
+    fe.element_kinds.push(ElementKind::Hex8);
+    fe.connectivity.extend(base..base + 8);
+    fe.rest_volumes.push(1e-6);
+    let mut world = World::new(&model, options(Integrator::BackwardEuler, 0)).unwrap();
+    let free = world.free_fe_components();
+    assert_eq!(free.len(), 1, "{free:?}");
+    assert_eq!((free[0].fe_body, free[0].nodes), (0, 8));
+    assert!((free[0].mass - 8e-4).abs() < 1e-15);
+    for _ in 0..30 {
+        world.step(0.01).unwrap();
+    }
+    // Backward Euler with Rayleigh α = 20 1/s on the model's masses:
+    // v = g (1 − (1 + α h)^−n) / α.
+    let v = world.particle_velocities()[base as usize].z;
+    let want = -9.8 * (1.0 - (1.0f64 + 20.0 * 0.01).powi(-30)) / 20.0;
+    assert!((v - want).abs() < 1e-6 * want.abs(), "{v} vs {want}");
+}
+
+#[test]
 fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium() {
     let k = 2.0e3;
     let (model, mesh, top) = hanging_box(k);
@@ -657,9 +687,11 @@ fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizatio
     ] {
         let opts = Options {
             linear_solver: solver,
+            integrator: Integrator::Trapezoidal,
             ..Options::default()
         };
         let mut world = World::new(&model, opts).unwrap();
+        assert!(world.free_fe_components().is_empty());
         let (mut factorizations, mut iterations) = (0, 0);
         for _ in 0..60 {
             let r = world.step(1.0 / 60.0).unwrap();
