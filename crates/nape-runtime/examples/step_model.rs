@@ -7,6 +7,17 @@ use std::time::Instant;
 
 use nape_runtime::{Integrator, LinearSolver, Options, World};
 
+/// Nanoseconds this process has spent on a CPU (Linux `/proc/self/schedstat`), if readable:
+/// the machine is shared, so wall time overstates the cost.
+fn cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
@@ -30,7 +41,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let threads: usize = args.get(7).map_or(Ok(1), |s| s.parse())?;
     let end_eval = args.get(8).is_none_or(|s| s != "noend");
     let t = Instant::now();
-    let model = nape_format::read_file(std::path::Path::new(path))?;
+    let mut model = nape_format::read_file(std::path::Path::new(path))?;
+    if std::env::var("NAPE_NO_SKIN").is_ok() {
+        // Measurement aid: the skin's vertices become fixed points, so the FE and rigid
+        // system is solved without the skin's unknowns.
+        let vertices = model.skin.vertices.clone();
+        for a in &mut model.anchors {
+            if let nape_format::Anchor::SkinVertex { vertex } = a {
+                *a = nape_format::Anchor::World {
+                    point: vertices[*vertex as usize],
+                };
+            }
+        }
+        model.skin = Default::default();
+    }
     let read = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let options = Options {
@@ -40,6 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         newton_tolerance: 1e-8,
         threads,
         end_of_step_evaluation: end_eval,
+        warp_stale_factor: std::env::var("NAPE_WARP").is_ok(),
         ..Options::default()
     };
     let mut world = World::new(&model, options)?;
@@ -66,6 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut skin0 = Vec::new();
     world.skin_positions(&mut skin0);
     let t = Instant::now();
+    let cpu0 = cpu_ns();
     let mut inverted = 0;
     for s in 0..steps {
         let r = world.step(dt).map_err(|e| format!("step {s}: {e}"))?;
@@ -77,6 +103,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         inverted = inverted.max(r.inverted_elements);
     }
     let wall = t.elapsed().as_secs_f64();
+    let cpu = cpu_ns().zip(cpu0).map(|(b, a)| (b - a) as f64 * 1e-9);
     let mut skin = Vec::new();
     world.skin_positions(&mut skin);
     let moved = skin
@@ -87,6 +114,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
         .fold(0.0, f64::max);
     let n = steps as f64;
+    if let Some(cpu) = cpu {
+        println!(
+            "on-CPU {cpu:.3} s: {:.1} steps per CPU second ({:.2} ms per step)",
+            n / cpu,
+            1e3 * cpu / n
+        );
+    }
     println!(
         "{steps} steps in {wall:.3} s: {:.1} steps/s; per step: assemble {:.2} ms, factor {:.2} ms ({factorizations} factorizations), solve {:.2} ms ({iterations} GMRES iterations); max inverted {inverted}; skin moved up to {:.1} mm; energy {:?}",
         n / wall,

@@ -179,11 +179,16 @@ pub struct Options {
     pub fail_on_inversion: bool,
     /// Active-set passes for joint limits per Newton iteration.
     pub max_limit_passes: usize,
+    /// With [`LinearSolver::StaleFactor`]: precondition with the old factor rotated by each
+    /// node's rotation since it was computed (`Q F⁻¹ Qᵀ`), instead of the old factor as is.
+    /// Off by default: on the BodyParts3D neck neither variant converges in 30 GMRES
+    /// iterations with a one-step-old factor (docs/runtime.md).
+    pub warp_stale_factor: bool,
     /// Threads for the numeric factorization and solves (1: sequential). Force evaluation
     /// and assembly are sequential.
     pub threads: usize,
-    /// Project the positions back onto the joint constraints after every step (one more
-    /// solve with the step's factorization).
+    /// Project the dynamic bodies back onto the joint constraints after every step (a small
+    /// dense solve in the mass metric).
     pub post_stabilization: bool,
     /// Evaluate forces and energy at the end of every step (the energy check, the reported
     /// spring forces and the trapezoidal start-of-step force all use it).
@@ -204,6 +209,7 @@ impl Default for Options {
             fail_on_inversion: false,
             max_limit_passes: 4,
             threads: 1,
+            warp_stale_factor: false,
             post_stabilization: true,
             end_of_step_evaluation: true,
         }
@@ -421,6 +427,60 @@ pub struct World {
     eval_scratch: ElementEval,
     terms: Vec<Term>,
     free_components: Vec<FreeComponent>,
+    /// Rotation of each particle's neighbourhood now (FE nodes: the polar rotations of
+    /// their elements averaged; skin particles: their carrier's), for the warped stale
+    /// factor.
+    node_rot: Vec<Matrix3<f64>>,
+    /// `node_rot` and the dynamic bodies' rotations when the factor was computed.
+    node_rot_factor: Vec<Matrix3<f64>>,
+    body_rot_factor: Vec<Matrix3<f64>>,
+    /// Per simulated skin particle, whose rotation it takes: a particle or a body.
+    skin_carrier: Vec<(usize, Carrier)>,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Carrier {
+    Particle(usize),
+    Body(usize),
+    None,
+}
+
+/// The stale factor warped by the rotations since it was computed:
+/// `P⁻¹ = Q F⁻¹ Qᵀ`, `Q = diag(R_now R_factorᵀ)` per particle and per body's linear block.
+struct Warped<'a> {
+    ldlt: &'a mut Ldlt,
+    q: &'a [Matrix3<f64>],
+    body_q: &'a [(usize, Matrix3<f64>)],
+    tmp: Vec<f64>,
+}
+
+impl Warped<'_> {
+    fn rotate(&self, v: &mut [f64], transpose: bool) {
+        let apply = |v: &mut [f64], d: usize, q: &Matrix3<f64>| {
+            let x = Vector3::new(v[d], v[d + 1], v[d + 2]);
+            let y = if transpose { q.transpose() * x } else { q * x };
+            v[d..d + 3].copy_from_slice(y.as_slice());
+        };
+        for (p, q) in self.q.iter().enumerate() {
+            apply(v, 3 * p, q);
+        }
+        for (d, q) in self.body_q {
+            apply(v, *d, q);
+        }
+    }
+}
+
+impl nape_linalg::Preconditioner for Warped<'_> {
+    fn apply(&mut self, r: &[f64], z: &mut [f64]) {
+        let mut t = std::mem::take(&mut self.tmp);
+        t.clear();
+        t.extend_from_slice(r);
+        self.rotate(&mut t, true);
+        self.ldlt.solve_in_place(&mut t);
+        self.rotate(&mut t, false);
+        z.copy_from_slice(&t);
+        self.tmp = t;
+    }
 }
 
 /// A connected piece of an FE body that no spring, actuator or skin binding touches: it
@@ -847,7 +907,26 @@ impl World {
             eval_scratch: ElementEval::default(),
             terms: Vec::new(),
             free_components: Vec::new(),
+            node_rot: vec![Matrix3::identity(); np],
+            node_rot_factor: vec![Matrix3::identity(); np],
+            body_rot_factor: Vec::new(),
+            skin_carrier: Vec::new(),
         };
+        for (v, sp) in skin_particle.iter().enumerate() {
+            let Some(p) = sp else { continue };
+            let anchor = model.skin.bindings[v].anchor as usize;
+            let carrier = match world.points.get(anchor) {
+                Some(Point::Particles { idx, .. }) => Carrier::Particle(idx[0] as usize),
+                Some(Point::Body { body, .. }) => Carrier::Body(*body),
+                _ => Carrier::None,
+            };
+            world.skin_carrier.push((*p, carrier));
+        }
+        world.body_rot_factor = world
+            .bodies
+            .iter()
+            .map(|b| b.rot.to_rotation_matrix().into_inner())
+            .collect();
         world.free_components = world.find_free_components(model);
         world.pose_kinematic(0.0, None);
         world.update_activations(0.0);
@@ -1461,6 +1540,10 @@ impl World {
         let mut vs = [Vector3::zeros(); fem::MAX_NODES];
         let mut damp = [Vector3::zeros(); fem::MAX_NODES];
         let mut cblk = [Matrix3::zeros(); fem::MAX_NODES * fem::MAX_NODES];
+        let track_rotations = asm.is_some() && !self.elements.is_empty();
+        if track_rotations {
+            self.node_rot.iter_mut().for_each(|r| *r = Matrix3::zeros());
+        }
         for e in &self.elements {
             let n = e.element.kind().node_count();
             for k in 0..n {
@@ -1474,6 +1557,11 @@ impl World {
                 inverted += 1;
             }
             let rot = out.polar.rotation;
+            if track_rotations {
+                for k in 0..n {
+                    self.node_rot[e.nodes[k] as usize] += rot;
+                }
+            }
             if asm.is_some() {
                 // β R K Rᵀ: the warped tangent is R K Rᵀ already (α M is per particle).
                 let beta = e.rayleigh.beta;
@@ -1548,6 +1636,23 @@ impl World {
             }
         }
         self.inverted = inverted;
+        if track_rotations {
+            let fe_nodes = *self.fe_node_offsets.last().unwrap_or(&0);
+            for r in &mut self.node_rot[..fe_nodes] {
+                *r = if r.norm_squared() > 0.0 {
+                    fem::polar_decomposition(r).rotation
+                } else {
+                    Matrix3::identity()
+                };
+            }
+            for &(p, carrier) in &self.skin_carrier {
+                self.node_rot[p] = match carrier {
+                    Carrier::Particle(q) => self.node_rot[q],
+                    Carrier::Body(b) => self.bodies[b].rot.to_rotation_matrix().into_inner(),
+                    Carrier::None => Matrix3::identity(),
+                };
+            }
+        }
         // Springs and actuators.
         let mut terms = std::mem::take(&mut self.terms);
         let lines = self.springs.len() + self.actuators.len();
@@ -1822,7 +1927,7 @@ impl World {
             return Ok(());
         };
         let (tol, budget) = match self.options.linear_solver {
-            LinearSolver::Direct => (1e-10, 20),
+            LinearSolver::Direct => (1e-8, 20),
             LinearSolver::StaleFactor {
                 max_iterations,
                 tolerance,
@@ -1837,6 +1942,10 @@ impl World {
             report.factorizations += 1;
             self.steps_since_factor = 0;
             fresh = true;
+            self.node_rot_factor.copy_from_slice(&self.node_rot);
+            for (f, b) in self.body_rot_factor.iter_mut().zip(&self.bodies) {
+                *f = b.rot.to_rotation_matrix().into_inner();
+            }
         }
         let t = Instant::now();
         // A fresh factor: one triangular solve (GMRES then only checks the residual, one
@@ -1847,7 +1956,36 @@ impl World {
         } else {
             sol.iter_mut().for_each(|s| *s = 0.0);
         }
-        let mut info = gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget);
+        let mut info = if fresh || !self.options.warp_stale_factor {
+            gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget)
+        } else {
+            let q: Vec<Matrix3<f64>> = self
+                .node_rot
+                .iter()
+                .zip(&self.node_rot_factor)
+                .map(|(now, then)| now * then.transpose())
+                .collect();
+            let body_q: Vec<(usize, Matrix3<f64>)> = self
+                .bodies
+                .iter()
+                .zip(&self.body_rot_factor)
+                .filter_map(|(b, then)| {
+                    b.dof.map(|d| {
+                        (
+                            d,
+                            b.rot.to_rotation_matrix().into_inner() * then.transpose(),
+                        )
+                    })
+                })
+                .collect();
+            let mut pre = Warped {
+                ldlt: &mut *ldlt,
+                q: &q,
+                body_q: &body_q,
+                tmp: Vec::new(),
+            };
+            gmres(asm.matrix(), rhs, sol, &mut pre, tol, 30, budget)
+        };
         report.linear_iterations += info.iterations;
         if !info.converged && !fresh {
             report.solve_seconds += t.elapsed().as_secs_f64();
@@ -2092,7 +2230,7 @@ impl World {
         }
         self.advance_positions(h, theta);
         if self.options.post_stabilization && !self.rows.is_empty() {
-            self.post_stabilize(&mut rhs, &mut sol, &mut report)?;
+            self.post_stabilize();
         }
         self.steps_since_factor += 1;
         if self.options.newton_iterations > 0 && !converged && self.options.fail_on_newton {
@@ -2168,35 +2306,75 @@ impl World {
         }
     }
 
-    /// Post-stabilisation (Cline & Pai 2003): moves the positions by the smallest
-    /// correction, in the metric of the step's matrix, that cancels the joints' position
-    /// error to first order: `[A Gᵀ; G −εI] [δx; μ] = [0; −C(x₁)]`. One more solve with the
-    /// step's factorization.
-    fn post_stabilize(
-        &mut self,
-        rhs: &mut [f64],
-        sol: &mut [f64],
-        report: &mut StepReport,
-    ) -> Result<(), RuntimeError> {
-        let nd = self.ndof;
+    /// Post-stabilisation (Cline & Pai 2003): moves the dynamic bodies by the smallest
+    /// correction in the mass metric that cancels the joints' position error to first
+    /// order, `δx = M⁻¹ Gᵀ μ` with `(G M⁻¹ Gᵀ) μ = −C(x₁)` (active limit rows keep their
+    /// angle: target 0). The rows touch rigid bodies only, so this is a small dense solve;
+    /// particles are not moved (the springs bring them along in the next step).
+    fn post_stabilize(&mut self) {
+        let rows: Vec<usize> = (0..self.rows.len())
+            .filter(|&r| self.rows[r].active)
+            .collect();
+        if rows.is_empty() {
+            return;
+        }
         let mut c = vec![0.0; self.rows.len()];
         self.joint_residuals(&mut c);
-        rhs[..nd].iter_mut().for_each(|r| *r = 0.0);
-        for (r, row) in self.rows.iter().enumerate() {
-            rhs[nd + r] = if row.active { -c[r] } else { 0.0 };
-        }
-        self.solve(rhs, sol, false, report)?;
-        for p in 0..self.x.len() {
-            for k in 0..3 {
-                self.x[p][k] += sol[3 * p + k];
+        // M⁻¹ Gᵀ columns, per row: (body, 6 values).
+        let minv_g = |row: &Row, s: usize| -> Option<(usize, [f64; 6])> {
+            let (body, _) = row.sides[s]?;
+            let b = &self.bodies[body];
+            let g = row.g[s];
+            let lin = Vector3::new(g[0], g[1], g[2]) / b.mass;
+            let ang = b.inertia.try_inverse().unwrap_or_else(Matrix3::zeros)
+                * Vector3::new(g[3], g[4], g[5]);
+            Some((body, [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]))
+        };
+        let m = rows.len();
+        let mut s = nalgebra::DMatrix::<f64>::zeros(m, m);
+        let mut rhs = nalgebra::DVector::<f64>::zeros(m);
+        for (a, &ra) in rows.iter().enumerate() {
+            rhs[a] = if self.limits.iter().any(|l| l.row == ra) {
+                0.0
+            } else {
+                -c[ra]
+            };
+            for side in 0..2 {
+                let Some((body, mg)) = minv_g(&self.rows[ra], side) else {
+                    continue;
+                };
+                for (b, &rb) in rows.iter().enumerate() {
+                    for sb in 0..2 {
+                        if self.rows[rb].sides[sb].map(|x| x.0) == Some(body) {
+                            let g = self.rows[rb].g[sb];
+                            s[(b, a)] += (0..6).map(|k| g[k] * mg[k]).sum::<f64>();
+                        }
+                    }
+                }
             }
         }
-        for b in &mut self.bodies {
-            let Some(dof) = b.dof else { continue };
-            b.pos += Vector3::new(sol[dof], sol[dof + 1], sol[dof + 2]);
-            b.rot *= exp_map(&Vector3::new(sol[dof + 3], sol[dof + 4], sol[dof + 5]));
+        for a in 0..m {
+            s[(a, a)] += 1e-12 * (1.0 + s[(a, a)]);
         }
-        Ok(())
+        let Some(mu) = s.clone().cholesky().map(|ch| ch.solve(&rhs)) else {
+            return;
+        };
+        let mut delta: Vec<[f64; 6]> = vec![[0.0; 6]; self.bodies.len()];
+        for (a, &ra) in rows.iter().enumerate() {
+            for side in 0..2 {
+                if let Some((body, mg)) = minv_g(&self.rows[ra], side) {
+                    for k in 0..6 {
+                        delta[body][k] += mg[k] * mu[a];
+                    }
+                }
+            }
+        }
+        for (b, d) in self.bodies.iter_mut().zip(&delta) {
+            if b.dof.is_some() {
+                b.pos += Vector3::new(d[0], d[1], d[2]);
+                b.rot *= exp_map(&Vector3::new(d[3], d[4], d[5]));
+            }
+        }
     }
 
     /// Restores the start-of-step state, kinematic bodies included.

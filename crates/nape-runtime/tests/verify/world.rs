@@ -677,17 +677,16 @@ fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizatio
         });
     }
     let mut runs = Vec::new();
-    for solver in [
-        LinearSolver::Direct,
-        LinearSolver::StaleFactor {
-            refactor_every: 20,
-            max_iterations: 20,
-            tolerance: 1e-12,
-        },
-    ] {
+    let stale = LinearSolver::StaleFactor {
+        refactor_every: 20,
+        max_iterations: 20,
+        tolerance: 1e-12,
+    };
+    for (solver, warp) in [(LinearSolver::Direct, false), (stale, false), (stale, true)] {
         let opts = Options {
             linear_solver: solver,
             integrator: Integrator::Trapezoidal,
+            warp_stale_factor: warp,
             ..Options::default()
         };
         let mut world = World::new(&model, opts).unwrap();
@@ -699,16 +698,16 @@ fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizatio
             iterations += r.linear_iterations;
         }
         println!(
-            "swung box, {solver:?}: {factorizations} factorizations, {iterations} GMRES iterations in 60 steps"
+            "swung box, {solver:?}, warped {warp}: {factorizations} factorizations, {iterations} GMRES iterations in 60 steps"
         );
-        runs.push((world.fe_nodes(0).to_vec(), factorizations));
+        runs.push((world.fe_nodes(0).to_vec(), factorizations, iterations));
     }
     assert!(runs[1].1 * 5 <= runs[0].1, "{} vs {}", runs[1].1, runs[0].1);
-    let diff = runs[0]
-        .0
+    // Rotating the old factor with the box makes it a better preconditioner.
+    assert!(runs[2].2 < runs[1].2, "{} vs {}", runs[2].2, runs[1].2);
+    let diff = runs[1..]
         .iter()
-        .zip(&runs[1].0)
-        .map(|(a, b)| (a - b).norm())
+        .flat_map(|r| r.0.iter().zip(&runs[0].0).map(|(a, b)| (a - b).norm()))
         .fold(0.0, f64::max);
     println!("swung box: largest node difference stale vs direct {diff:.3e} m");
     assert!(diff < 1e-9, "{diff}");
