@@ -1,0 +1,85 @@
+//! RMS skin error of a run against a reference run at dt/32 with Newton iterations to
+//! convergence (the figure issue 6 asks for): `cargo run --release -p nape-runtime --example
+//! skin_error -- FILE [seconds] [dt] [be|tr] [newton]`. Reads the model file (the runtime
+//! library reads none).
+
+use nape_runtime::{Integrator, Options, World};
+
+fn run(
+    model: &nape_format::Model,
+    options: Options,
+    dt: f64,
+    frames: usize,
+    substeps: usize,
+) -> Result<Vec<Vec<[f64; 3]>>, Box<dyn std::error::Error>> {
+    let mut world = World::new(model, options)?;
+    let mut out = Vec::new();
+    let mut skin = Vec::new();
+    for f in 0..frames {
+        for s in 0..substeps {
+            world
+                .step(dt)
+                .map_err(|e| format!("frame {f} substep {s}: {e}"))?;
+        }
+        world.skin_positions(&mut skin);
+        out.push(skin.clone());
+    }
+    Ok(out)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args
+        .get(1)
+        .ok_or("usage: skin_error FILE [seconds] [dt] [be|tr] [newton]")?;
+    let seconds: f64 = args.get(2).map_or(Ok(0.5), |s| s.parse())?;
+    let dt: f64 = args.get(3).map_or(Ok(1.0 / 60.0), |s| s.parse())?;
+    let integrator = match args.get(4).map(String::as_str) {
+        Some("tr") => Integrator::Trapezoidal,
+        _ => Integrator::BackwardEuler,
+    };
+    let newton: usize = args.get(5).map_or(Ok(0), |s| s.parse())?;
+    let model = nape_format::read_file(std::path::Path::new(path))?;
+    let frames = (seconds / dt).round() as usize;
+    let reference = Options {
+        integrator: Integrator::BackwardEuler,
+        newton_iterations: 20,
+        newton_tolerance: 1e-9,
+        end_of_step_evaluation: false,
+        ..Options::default()
+    };
+    let t = std::time::Instant::now();
+    let want = run(&model, reference, dt / 32.0, frames, 32)?;
+    eprintln!(
+        "reference: {frames} frames x 32 substeps in {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+    let test = Options {
+        integrator,
+        newton_iterations: newton,
+        newton_tolerance: 1e-9,
+        end_of_step_evaluation: false,
+        ..Options::default()
+    };
+    let got = run(&model, test, dt, frames, 1)?;
+    let (mut sum, mut count, mut max): (f64, usize, f64) = (0.0, 0, 0.0);
+    let mut moved: f64 = 0.0;
+    for (g, w) in got.iter().zip(&want) {
+        for (a, b) in g.iter().zip(w) {
+            let d2 = (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>();
+            sum += d2;
+            count += 1;
+            max = max.max(d2.sqrt());
+        }
+    }
+    for (a, b) in want.last().into_iter().flatten().zip(&want[0]) {
+        moved = moved.max((0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt());
+    }
+    println!(
+        "{path}: {integrator:?}, newton {newton}, dt {dt:.5} s over {seconds} s: RMS skin error {:.4} mm, max {:.4} mm (reference: backward Euler, dt/32, Newton to 1e-9 m; skin moves up to {:.1} mm)",
+        1e3 * (sum / count.max(1) as f64).sqrt(),
+        1e3 * max,
+        1e3 * moved
+    );
+    Ok(())
+}
