@@ -199,6 +199,44 @@ impl SymMatrix {
         d
     }
 
+    /// The matrix keeping only the entries `(row, column)` (row ≥ column) that `keep`
+    /// accepts, and for every slot of `self` its slot in the result (`usize::MAX` when
+    /// dropped). Diagonal entries are always kept. For block preconditioners: factor the
+    /// filtered matrix, iterate on the full one.
+    pub fn filtered(&self, keep: impl Fn(usize, usize) -> bool) -> (SymMatrix, Vec<usize>) {
+        let mut pairs = Vec::new();
+        for c in 0..self.n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                let r = self.row_idx[k];
+                if r == c || keep(r, c) {
+                    pairs.push((r, c));
+                }
+            }
+        }
+        let m = SymMatrix::from_pattern(self.n, pairs);
+        let mut map = vec![usize::MAX; self.nnz()];
+        for c in 0..self.n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                let r = self.row_idx[k];
+                if r == c || keep(r, c) {
+                    map[k] = m.slot(r, c).unwrap_or(usize::MAX);
+                }
+            }
+        }
+        (m, map)
+    }
+
+    /// Copies the values of `self` into `target` through a slot map from
+    /// [`SymMatrix::filtered`].
+    pub fn copy_values_into(&self, target: &mut SymMatrix, map: &[usize]) {
+        target.values.fill(0.0);
+        for (k, &t) in map.iter().enumerate() {
+            if t != usize::MAX {
+                target.values[t] = self.values[k];
+            }
+        }
+    }
+
     /// The first slot whose value is not finite, if any.
     pub fn first_non_finite(&self) -> Option<usize> {
         self.values.iter().position(|v| !v.is_finite())

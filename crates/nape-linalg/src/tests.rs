@@ -297,3 +297,33 @@ fn nan_values_are_refused() {
         Err(LinalgError::NonFinite { slot: 1 })
     );
 }
+
+#[test]
+fn a_filtered_matrix_keeps_the_blocks_and_preconditions_the_full_one() {
+    // Two SPD blocks (0..200, 200..260) coupled weakly; factor the blocks apart, iterate on
+    // the coupled matrix.
+    let (n, split) = (260, 200);
+    let mut e = spd(n, 31);
+    e.retain(|&(i, j, _)| (i < split) == (j < split));
+    let mut rng = Lcg(32);
+    for k in 0..40 {
+        e.push((split + k % 60, (k * 5) % split, 0.1 * rng.next()));
+    }
+    let a = assemble(n, &e);
+    let (mut blocks, map) = a.matrix().filtered(|r, c| (r < split) == (c < split));
+    assert!(blocks.nnz() < a.matrix().nnz());
+    a.matrix().copy_values_into(&mut blocks, &map);
+    assert_eq!(blocks.get(split + 1, 5), 0.0);
+    assert_eq!(blocks.get(3, 3), a.matrix().get(3, 3));
+    let mut ldlt = Ldlt::new_kkt(&blocks, n).expect("symbolic");
+    ldlt.factorize(&blocks).expect("numeric");
+    let b = rhs(n, 33);
+    let want = dense(a.matrix())
+        .lu()
+        .solve(&DVector::from_row_slice(&b))
+        .expect("dense");
+    let mut x = vec![0.0; n];
+    let info = gmres(a.matrix(), &b, &mut x, &mut ldlt, 1e-12, 30, 50);
+    assert!(info.converged && info.iterations < 10, "{info:?}");
+    assert!(max_diff(&x, &want) < 1e-9);
+}
