@@ -216,10 +216,10 @@ impl SymMatrix {
         let m = SymMatrix::from_pattern(self.n, pairs);
         let mut map = vec![usize::MAX; self.nnz()];
         for c in 0..self.n {
-            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
-                let r = self.row_idx[k];
+            let (lo, hi) = (self.col_ptr[c], self.col_ptr[c + 1]);
+            for (slot, &r) in map[lo..hi].iter_mut().zip(&self.row_idx[lo..hi]) {
                 if r == c || keep(r, c) {
-                    map[k] = m.slot(r, c).unwrap_or(usize::MAX);
+                    *slot = m.slot(r, c).unwrap_or(usize::MAX);
                 }
             }
         }
