@@ -221,8 +221,8 @@ impl Default for Options {
 pub struct Energy {
     /// `½ vᵀ M v`.
     pub kinetic: f64,
-    /// Springs, FE strain energy and gravity (actuators are not conservative and are left
-    /// out).
+    /// Springs, FE strain energy, actuators' passive elastic energy and gravity (the active
+    /// and damping parts of actuators are not conservative and are left out).
     pub potential: f64,
 }
 
@@ -1682,6 +1682,9 @@ impl World {
                 let act = self.activation[a];
                 let lf = m.evaluate(pa, vv, act);
                 self.actuator_tension[a] = lf.tension;
+                if energy {
+                    potential += passive_energy(&m, lf.length);
+                }
                 (lf, m.tension(lf.length, lf.rate, act).total)
             };
             self.apply_force(line.a, &lf.forces[0]);
@@ -2436,6 +2439,21 @@ impl World {
             });
         }
         Ok(())
+    }
+}
+
+/// The elastic energy of a Peck muscle's passive element at length `l`, J: the integral of
+/// `γ f_o min((l − l_o)/(l_max − l_o), 1)` from `l_o` (the active and damping parts are not
+/// conservative).
+fn passive_energy(m: &PeckMuscle, l: f64) -> f64 {
+    let (lo, lmax) = (m.optimal_length, m.max_length);
+    let f = m.passive_fraction * m.max_force;
+    if l <= lo {
+        0.0
+    } else if l < lmax {
+        0.5 * f * (l - lo).powi(2) / (lmax - lo)
+    } else {
+        0.5 * f * (lmax - lo) + f * (l - lmax)
     }
 }
 

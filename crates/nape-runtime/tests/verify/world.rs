@@ -712,3 +712,38 @@ fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizatio
     println!("swung box: largest node difference stale vs direct {diff:.3e} m");
     assert!(diff < 1e-9, "{diff}");
 }
+
+#[test]
+fn a_passive_actuator_stores_energy_that_trapezoidal_conserves() {
+    // A skin vertex of 20 g hanging from a Peck muscle alone (activation 0), bobbing between
+    // 0.100 and 0.112 m, inside (l_o, l_max) = (0.08, 0.16): a linear passive spring of
+    // stiffness γ f_o / (l_max − l_o) = 7.5 N/m.
+    let mut model = chain(1, 0.02, 100.0, 0.0, 0.1);
+    model.springs = Default::default();
+    model.skin.springs.clear();
+    model.actuators.push(nape_format::Actuator {
+        name: "passive".into(),
+        anchors: [1, 2],
+        f_o: 40.0,
+        l_o: 0.08,
+        l_max: 0.16,
+        gamma: 0.015,
+        d_m: 0.0,
+        tendon_ratio: 0.0,
+    });
+    let mut world = World::new(&model, options(Integrator::Trapezoidal, 0)).unwrap();
+    world.step(1e-12).unwrap();
+    let e0 = world.energy().total();
+    let mut lengths = (f64::INFINITY, 0.0f64);
+    let mut drift: f64 = 0.0;
+    for _ in 0..2000 {
+        let r = world.step(1e-3).unwrap();
+        assert!(r.energy_growth.is_none(), "{r:?} e0 {e0}");
+        drift = drift.max((world.energy().total() - e0).abs() / e0.abs());
+        let l = -world.particle_positions()[0].z;
+        lengths = (lengths.0.min(l), lengths.1.max(l));
+    }
+    println!("passive actuator oscillator: lengths {lengths:?} m, energy drift {drift:.3e}");
+    assert!(lengths.0 > 0.0999 && lengths.1 > 0.11 && lengths.1 < 0.113);
+    assert!(drift < 1e-9, "{drift}");
+}
