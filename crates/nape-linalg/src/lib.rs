@@ -361,12 +361,22 @@ impl Assembly {
     }
 }
 
+/// Always supernodal: faer's automatic choice picked its simplicial factorization for small
+/// FE systems (a 585-unknown slab), where it took a third of the step.
+fn symbolic_params() -> CholeskySymbolicParams<'static> {
+    CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold:
+            faer::sparse::linalg::SupernodalThreshold::FORCE_SUPERNODAL,
+        ..Default::default()
+    }
+}
+
 fn symbolic_of(m: &SymMatrix) -> Result<SymbolicCholesky<usize>, LinalgError> {
     factorize_symbolic_cholesky(
         m.faer().symbolic(),
         Side::Lower,
         SymmetricOrdering::Amd,
-        CholeskySymbolicParams::default(),
+        symbolic_params(),
     )
     .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
 }
@@ -415,7 +425,7 @@ fn symbolic_kkt(m: &SymMatrix, n_primal: usize) -> Result<SymbolicCholesky<usize
         m.faer().symbolic(),
         Side::Lower,
         SymmetricOrdering::Custom(perm),
-        CholeskySymbolicParams::default(),
+        symbolic_params(),
     )
     .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
 }

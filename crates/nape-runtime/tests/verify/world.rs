@@ -747,3 +747,63 @@ fn a_passive_actuator_stores_energy_that_trapezoidal_conserves() {
     assert!(lengths.0 > 0.0999 && lengths.1 > 0.11 && lengths.1 < 0.113);
     assert!(drift < 1e-9, "{drift}");
 }
+
+#[test]
+fn a_dynamic_body_on_a_driven_parent_is_carried_along() {
+    // The pendulum's base becomes a kinematic body turned by a track about the pivot's
+    // vertical; without gravity the bob (hanging straight down) must turn with it, the
+    // joint kept closed.
+    let mut model = pendulum(JointKind::Ball, 0.5, 2e-4, 0.1, 0.0, [[-3.0, 3.0]; 3]);
+    model.scene = scene([0.0; 3]);
+    // A static ground, the old base now kinematic on a ball joint at the pivot.
+    model.bodies[0].motion = Motion::Kinematic;
+    model.bodies.push(body(
+        "ground",
+        Motion::Static,
+        1.0,
+        [1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
+        Pose::IDENTITY,
+    ));
+    model.joints.push(Joint {
+        name: "turntable".into(),
+        kind: JointKind::Ball,
+        parent: 2,
+        child: 0,
+        parent_frame: Pose {
+            translation: [0.0, 0.0, 1.0],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+        },
+        child_frame: Pose {
+            translation: [0.0, 0.0, 1.0],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+        },
+        limits: [[-3.0, 3.0]; 3],
+    });
+    if let Some(s) = model.scene.as_mut() {
+        s.joint_tracks.push(JointTrack {
+            joint: 1,
+            times: vec![0.0, 1.0],
+            values: vec![[0.0; 3], [0.3, 0.0, 0.0]],
+        });
+    }
+    let mut world = World::new(&model, options(Integrator::BackwardEuler, 3)).unwrap();
+    let mut worst: f64 = 0.0;
+    for _ in 0..60 {
+        world.step(1.0 / 60.0).unwrap();
+        worst = worst.max(world.joint_error(0));
+    }
+    // The driven base turned by 0.3 rad about x at the pivot; the bob, carried along by the
+    // joint, swings behind it (no gravity to bring it back) but stays attached.
+    let base = world.body_pose(0);
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        base.rotation[0],
+        base.rotation[1],
+        base.rotation[2],
+        base.rotation[3],
+    ));
+    assert!((q.angle() - 0.3).abs() < 1e-9, "{}", q.angle());
+    println!("bob on a driven base: joint error at most {worst:.2e} m");
+    assert!(worst < 1e-6, "{worst}");
+    let bob = Vector3::from(world.body_pose(1).translation);
+    assert!(((bob - Vector3::new(0.0, 0.0, 1.0)).norm() - 0.1).abs() < 1e-6);
+}
