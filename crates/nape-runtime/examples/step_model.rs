@@ -39,7 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let newton: usize = args.get(6).map_or(Ok(0), |s| s.parse())?;
     let threads: usize = args.get(7).map_or(Ok(1), |s| s.parse())?;
-    let end_eval = args.get(8).is_none_or(|s| s != "noend");
+    let end_eval = args.get(8).is_some_and(|s| s == "end");
     let t = Instant::now();
     let mut model = nape_format::read_file(std::path::Path::new(path))?;
     if std::env::var("NAPE_NO_SKIN").is_ok() {

@@ -190,8 +190,12 @@ pub struct Options {
     /// Project the dynamic bodies back onto the joint constraints after every step (a small
     /// dense solve in the mass metric).
     pub post_stabilization: bool,
-    /// Evaluate forces and energy at the end of every step (the energy check, the reported
-    /// spring forces and the trapezoidal start-of-step force all use it).
+    /// Evaluate forces and energy at the end of every step (about a quarter of a step's
+    /// cost on the baked necks). Off (the default): the energy at the end of a step is
+    /// taken from the next step's first evaluation, which is at that state, so the energy
+    /// check of a step is reported by the next one ([`StepReport::energy_growth`]), and
+    /// [`World::energy`] and the line forces are those of the start of the last step.
+    /// Trapezoidal needs the forces at the start of each step either way.
     pub end_of_step_evaluation: bool,
 }
 
@@ -211,7 +215,7 @@ impl Default for Options {
             threads: 1,
             warp_stale_factor: false,
             post_stabilization: true,
-            end_of_step_evaluation: true,
+            end_of_step_evaluation: false,
         }
     }
 }
@@ -255,7 +259,8 @@ pub struct StepReport {
     /// Energy at the end of the step (when evaluated, else at the last evaluation).
     pub energy: Energy,
     /// For a closed system: the energy gained over the step beyond the tolerance, J
-    /// (`None`: no growth, or not a closed system).
+    /// (`None`: no growth, or not a closed system). Without
+    /// [`Options::end_of_step_evaluation`] this is the previous step's.
     pub energy_growth: Option<f64>,
     /// Seconds spent evaluating forces and assembling.
     pub assemble_seconds: f64,
@@ -421,6 +426,9 @@ pub struct World {
     force: Vec<f64>,
     force0: Vec<f64>,
     force0_valid: bool,
+    /// Without end-of-step evaluations: the energy at the start of the last step and
+    /// whether that step was closed.
+    last_energy: Option<(Energy, bool)>,
     kd: Vec<f64>,
     energy: Energy,
     inverted: usize,
@@ -901,6 +909,7 @@ impl World {
             force: vec![0.0; ndof],
             force0: vec![0.0; ndof],
             force0_valid: false,
+            last_energy: None,
             kd: vec![0.0; ndof],
             energy: Energy::default(),
             inverted: 0,
@@ -1088,7 +1097,7 @@ impl World {
         }
         self.activation_override[actuator] = Some(activation);
         self.activation[actuator] = activation;
-        self.force0_valid = false;
+        self.invalidate();
         Ok(())
     }
 
@@ -1101,7 +1110,7 @@ impl World {
                 b.w = Vector3::zeros();
             }
         }
-        self.force0_valid = false;
+        self.invalidate();
     }
 
     /// Sets the state of dynamic body `body`: centre-of-mass velocity (world) and angular
@@ -1116,7 +1125,7 @@ impl World {
             Some(b) if b.motion == Motion::Dynamic => {
                 b.v = v3(linear);
                 b.w = v3(angular_body);
-                self.force0_valid = false;
+                self.invalidate();
                 Ok(())
             }
             _ => Err(RuntimeError::Input(format!(
@@ -1135,7 +1144,7 @@ impl World {
         match self.v.get_mut(particle) {
             Some(p) => {
                 *p = v3(v);
-                self.force0_valid = false;
+                self.invalidate();
                 Ok(())
             }
             None => Err(RuntimeError::Input(format!("no particle {particle}"))),
@@ -1151,7 +1160,7 @@ impl World {
         match self.x.get_mut(particle) {
             Some(p) => {
                 *p = v3(x);
-                self.force0_valid = false;
+                self.invalidate();
                 Ok(())
             }
             None => Err(RuntimeError::Input(format!("no particle {particle}"))),
@@ -2028,6 +2037,13 @@ impl World {
         }
     }
 
+    /// The state was changed from outside: the cached start-of-step forces and the energy
+    /// baseline no longer hold.
+    fn invalidate(&mut self) {
+        self.force0_valid = false;
+        self.last_energy = None;
+    }
+
     fn restore(&mut self) {
         self.x.copy_from_slice(&self.x0);
         self.v.copy_from_slice(&self.v0);
@@ -2108,7 +2124,19 @@ impl World {
             let mut asm = self.asm.take();
             if let Some(a) = asm.as_mut() {
                 a.begin();
-                self.evaluate(Some((a, hth)), false, delta.as_deref());
+                // Without an end-of-step evaluation, the first one (at the start state, the
+                // end of the previous step) gives the energy for the check.
+                let energy = first && !self.options.end_of_step_evaluation;
+                self.evaluate(Some((a, hth)), energy, delta.as_deref());
+                if energy {
+                    if let Some((e0, closed_prev)) = self.last_energy
+                        && closed_prev
+                        && closed
+                    {
+                        report.energy_growth = energy_excess(&e0, &self.energy);
+                    }
+                    self.last_energy = Some((self.energy, closed));
+                }
                 // The constraint rows: replayed as zeros, written below.
                 for row in &self.rows {
                     for _ in row.sides.iter().flatten() {
@@ -2258,12 +2286,7 @@ impl World {
             self.force0_valid = true;
             report.assemble_seconds += ta.elapsed().as_secs_f64();
             if closed {
-                let (e0, e1) = (energy0.total(), self.energy.total());
-                let scale = energy0.kinetic + energy0.potential.abs() + self.energy.kinetic;
-                let excess = e1 - e0 - 1e-6 * scale - 1e-12;
-                if excess > 0.0 {
-                    report.energy_growth = Some(excess);
-                }
+                report.energy_growth = energy_excess(&energy0, &self.energy);
             }
         } else {
             self.force0_valid = false;
@@ -2440,6 +2463,14 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The energy gained from `e0` to `e1` beyond the tolerance (1e-6 of the energies' scale),
+/// if any.
+fn energy_excess(e0: &Energy, e1: &Energy) -> Option<f64> {
+    let scale = e0.kinetic + e0.potential.abs() + e1.kinetic;
+    let excess = e1.total() - e0.total() - 1e-6 * scale - 1e-12;
+    (excess > 0.0).then_some(excess)
 }
 
 /// The elastic energy of a Peck muscle's passive element at length `l`, J: the integral of

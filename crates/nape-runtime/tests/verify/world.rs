@@ -43,11 +43,14 @@ fn scene(gravity: [f64; 3]) -> Option<Scene> {
     })
 }
 
+/// Test options: energy evaluated at the end of every step, so that `World::energy` is the
+/// state's after the step.
 fn options(integrator: Integrator, newton: usize) -> Options {
     Options {
         integrator,
         newton_iterations: newton,
         newton_tolerance: 1e-12,
+        end_of_step_evaluation: true,
         ..Options::default()
     }
 }
@@ -564,15 +567,36 @@ fn energy_growth_of_a_closed_system_is_flagged() {
     // steps taken, but more energy than the system was given.
     let mut model = oscillator(100.0, 0.01);
     model.springs.d[0] = -0.05;
-    let mut world = World::new(&model, options(Integrator::Trapezoidal, 0)).unwrap();
-    world.set_particle_velocity(0, [0.0, 0.0, 0.3]).unwrap();
-    let mut flagged = 0;
-    for _ in 0..200 {
-        if world.step(1e-3).unwrap().energy_growth.is_some() {
-            flagged += 1;
+    for end_of_step_evaluation in [true, false] {
+        let opts = Options {
+            end_of_step_evaluation,
+            ..options(Integrator::Trapezoidal, 0)
+        };
+        let mut world = World::new(&model, opts).unwrap();
+        world.set_particle_velocity(0, [0.0, 0.0, 0.3]).unwrap();
+        let mut flagged = 0;
+        for _ in 0..200 {
+            if world.step(1e-3).unwrap().energy_growth.is_some() {
+                flagged += 1;
+            }
+        }
+        // Without end-of-step evaluations the check runs one step late.
+        assert!(flagged > 10, "{end_of_step_evaluation}: {flagged}");
+    }
+    // The same oscillator with positive damping is never flagged either way.
+    let mut model = oscillator(100.0, 0.01);
+    model.springs.d[0] = 0.05;
+    for end_of_step_evaluation in [true, false] {
+        let opts = Options {
+            end_of_step_evaluation,
+            ..options(Integrator::Trapezoidal, 0)
+        };
+        let mut world = World::new(&model, opts).unwrap();
+        world.set_particle_velocity(0, [0.0, 0.0, 0.3]).unwrap();
+        for _ in 0..200 {
+            assert!(world.step(1e-3).unwrap().energy_growth.is_none());
         }
     }
-    assert!(flagged > 10, "{flagged}");
 }
 
 #[test]
