@@ -638,10 +638,9 @@ fn the_sample_model_steps_with_backward_euler() {
     assert!((Vector3::from(skin[3]) - want).norm() < 1e-12);
 }
 
-#[test]
-fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizations() {
-    // The hanging box, its springs tied to a kinematic arm that swings it: the warped
-    // stiffness changes every step, so an old factorization is only a preconditioner.
+/// The hanging box, its springs tied to a kinematic arm that swings it: the warped
+/// stiffness changes every step.
+fn swung_box() -> Model {
     let (mut model, mesh, top) = hanging_box(2.0e3);
     model.anchors.clear();
     model.springs = Default::default();
@@ -700,6 +699,13 @@ fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizatio
             values: vec![[0.0; 3], [0.6, 0.3, 0.0]],
         });
     }
+    model
+}
+
+#[test]
+fn a_stale_factor_preconditioner_tracks_the_direct_solve_with_fewer_factorizations() {
+    // An old factorization is only a preconditioner here.
+    let model = swung_box();
     let mut runs = Vec::new();
     let stale = LinearSolver::StaleFactor {
         refactor_every: 20,
@@ -831,3 +837,41 @@ fn a_dynamic_body_on_a_driven_parent_is_carried_along() {
     let bob = Vector3::from(world.body_pose(1).translation);
     assert!(((bob - Vector3::new(0.0, 0.0, 1.0)).norm() - 0.1).abs() < 1e-6);
 }
+
+/// FNV-1a over the state rounded to 1e-10 m (m/s), so that the digest pins the algorithm
+/// and not the last bits of a particular CPU's floating point.
+fn digest(values: impl Iterator<Item = f64>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in values {
+        for b in ((v * 1e10).round() as i64).to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+#[test]
+fn golden_digest_pins_deterministic_stepping() {
+    // 30 backward-Euler steps of the swung box; two worlds agree bit for bit, and the
+    // rounded state matches the recorded digest (update it only for an intended change of
+    // the mechanics, saying why in the commit).
+    let model = swung_box();
+    let run = || {
+        let mut world = World::new(&model, Options::default()).unwrap();
+        for _ in 0..30 {
+            world.step(1.0 / 60.0).unwrap();
+        }
+        let x = world.particle_positions().to_vec();
+        let v = world.particle_velocities().to_vec();
+        (x, v)
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b, "stepping is not deterministic");
+    let d = digest(a.0.iter().chain(&a.1).flat_map(|p| [p.x, p.y, p.z]));
+    println!("golden digest {d:#018x}");
+    assert_eq!(d, GOLDEN);
+}
+
+/// Recorded with the first version of the stepper (BE, direct, post-stabilised).
+const GOLDEN: u64 = 0xdd84_268b_718b_b8e7;
