@@ -51,7 +51,9 @@ use nalgebra::{
 use nape_format::{Anchor, BindingKind, JointKind, Model, Motion};
 use nape_linalg::{Assembly, Ldlt, LinalgError, gmres};
 
-use crate::fem::{self, Element, ElementEval, Rayleigh, Tangent};
+#[cfg(feature = "fem")]
+use crate::fem::Tangent;
+use crate::fem::{self, Element, ElementEval, Rayleigh};
 use crate::hill::PeckMuscle;
 use crate::math::{
     euler_xyz, euler_xyz_angles, euler_xyz_rate_matrix, exp_map, log_map, perpendiculars, quat,
@@ -318,6 +320,7 @@ impl Rigid {
 }
 
 #[derive(Clone, Debug)]
+#[cfg_attr(not(feature = "fem"), allow(dead_code))]
 struct FeElem {
     element: Element,
     nodes: [u32; fem::MAX_NODES],
@@ -432,6 +435,7 @@ pub struct World {
     kd: Vec<f64>,
     energy: Energy,
     inverted: usize,
+    #[cfg_attr(not(feature = "fem"), allow(dead_code))]
     eval_scratch: ElementEval,
     terms: Vec<Term>,
     free_components: Vec<FreeComponent>,
@@ -447,6 +451,7 @@ pub struct World {
 }
 
 #[derive(Clone, Copy, Debug)]
+#[cfg_attr(not(feature = "fem"), allow(dead_code))]
 enum Carrier {
     Particle(usize),
     Body(usize),
@@ -544,6 +549,27 @@ impl World {
             .validate()
             .map_err(|e| RuntimeError::Format(e.to_string()))?;
         let unsupported = |s: String| Err(RuntimeError::Unsupported(s));
+        #[cfg(not(feature = "fem"))]
+        if !model.fe_bodies.is_empty() {
+            return unsupported("the model has FE bodies: build nape-runtime with `fem`".into());
+        }
+        #[cfg(not(feature = "actuators"))]
+        if !model.actuators.is_empty() {
+            return unsupported(
+                "the model has actuators: build nape-runtime with `actuators`".into(),
+            );
+        }
+        #[cfg(not(feature = "skin"))]
+        if model
+            .skin
+            .bindings
+            .iter()
+            .any(|b| b.kind != BindingKind::Static)
+        {
+            return unsupported(
+                "the model has simulated skin vertices: build nape-runtime with `skin`".into(),
+            );
+        }
 
         // Particles: FE nodes, then simulated skin vertices.
         let mut x = Vec::new();
@@ -1539,6 +1565,90 @@ impl World {
             }
         }
         // FE elements.
+        self.evaluate_fe(&mut asm, energy, delta, &mut potential);
+        // Springs and actuators.
+        let mut terms = std::mem::take(&mut self.terms);
+        let lines = self.springs.len() + self.actuators.len();
+        for l in 0..lines {
+            let (line, is_spring) = if l < self.springs.len() {
+                (self.springs[l].0, true)
+            } else {
+                (self.actuators[l - self.springs.len()].0, false)
+            };
+            let xa = self.point_position(&self.points[line.a]);
+            let xb = self.point_position(&self.points[line.b]);
+            let va = self.point_velocity(&self.points[line.a]);
+            let vb = self.point_velocity(&self.points[line.b]);
+            let pa = [Point3::from(xa), Point3::from(xb)];
+            let vv = [va, vb];
+            let (lf, tension) = if is_spring {
+                let s = self.springs[l].1;
+                let lf = s.evaluate(pa, vv);
+                if energy {
+                    potential += s.potential_energy(lf.length);
+                }
+                self.spring_tension[l] = lf.tension;
+                (lf, s.tension(lf.length, lf.rate))
+            } else {
+                self.actuator_line(l - self.springs.len(), pa, vv, energy, &mut potential)
+            };
+            self.apply_force(line.a, &lf.forces[0]);
+            self.apply_force(line.b, &lf.forces[1]);
+            if let Some((a, hth)) = asm.as_mut() {
+                let d = xb - xa;
+                let len = d.norm();
+                let nrm = if len >= spring::MIN_LENGTH {
+                    d / len
+                } else {
+                    Vector3::zeros()
+                };
+                let nn = nrm * nrm.transpose();
+                let geo = if len >= spring::MIN_LENGTH {
+                    (Matrix3::identity() - nn) * (tension.tension.max(0.0) / len)
+                } else {
+                    Matrix3::identity() * tension.d_length.max(0.0)
+                };
+                let ks = nn * tension.d_length.max(0.0) + geo;
+                let s = nn * (*hth * tension.d_rate.max(0.0)) + ks * (*hth * *hth);
+                terms.clear();
+                self.terms = terms;
+                self.push_terms(line.a, 1.0);
+                self.push_terms(line.b, -1.0);
+                terms = std::mem::take(&mut self.terms);
+                Self::stamp_terms(&terms, &s, a);
+                if let Some(dl) = delta {
+                    let mut rel = Vector3::zeros();
+                    for t in &terms {
+                        for c in 0..t.cols {
+                            rel += t.j.column(c) * dl[t.dof + c];
+                        }
+                    }
+                    let f = ks * rel;
+                    for t in &terms {
+                        let g = t.j.transpose() * f;
+                        for c in 0..t.cols {
+                            self.kd[t.dof + c] += g[c];
+                        }
+                    }
+                }
+            }
+        }
+        self.terms = terms;
+        if energy {
+            self.energy = Energy { kinetic, potential };
+        }
+    }
+
+    /// The FE part of [`World::evaluate`]: element forces, Rayleigh β damping, strain
+    /// energy, tangent blocks, node rotations.
+    #[cfg(feature = "fem")]
+    fn evaluate_fe(
+        &mut self,
+        asm: &mut Option<(&mut Assembly, f64)>,
+        energy: bool,
+        delta: Option<&[f64]>,
+        potential: &mut f64,
+    ) {
         let mut inverted = 0;
         let tangent = if asm.is_some() {
             Tangent::Warped
@@ -1596,7 +1706,7 @@ impl World {
                 let rt = rot.transpose();
                 for k in 0..n {
                     let y = rt * xs[k].coords - rest[k];
-                    potential += 0.5 * y.dot(&(-(rt * out.forces[k])));
+                    *potential += 0.5 * y.dot(&(-(rt * out.forces[k])));
                 }
             }
             for k in 0..n {
@@ -1662,85 +1772,56 @@ impl World {
                 };
             }
         }
-        // Springs and actuators.
-        let mut terms = std::mem::take(&mut self.terms);
-        let lines = self.springs.len() + self.actuators.len();
-        for l in 0..lines {
-            let (line, is_spring) = if l < self.springs.len() {
-                (self.springs[l].0, true)
-            } else {
-                (self.actuators[l - self.springs.len()].0, false)
-            };
-            let xa = self.point_position(&self.points[line.a]);
-            let xb = self.point_position(&self.points[line.b]);
-            let va = self.point_velocity(&self.points[line.a]);
-            let vb = self.point_velocity(&self.points[line.b]);
-            let pa = [Point3::from(xa), Point3::from(xb)];
-            let vv = [va, vb];
-            let (lf, tension) = if is_spring {
-                let s = self.springs[l].1;
-                let lf = s.evaluate(pa, vv);
-                if energy {
-                    potential += s.potential_energy(lf.length);
-                }
-                self.spring_tension[l] = lf.tension;
-                (lf, s.tension(lf.length, lf.rate))
-            } else {
-                let a = l - self.springs.len();
-                let m = self.actuators[a].1;
-                let act = self.activation[a];
-                let lf = m.evaluate(pa, vv, act);
-                self.actuator_tension[a] = lf.tension;
-                if energy {
-                    potential += passive_energy(&m, lf.length);
-                }
-                (lf, m.tension(lf.length, lf.rate, act).total)
-            };
-            self.apply_force(line.a, &lf.forces[0]);
-            self.apply_force(line.b, &lf.forces[1]);
-            if let Some((a, hth)) = asm.as_mut() {
-                let d = xb - xa;
-                let len = d.norm();
-                let nrm = if len >= spring::MIN_LENGTH {
-                    d / len
-                } else {
-                    Vector3::zeros()
-                };
-                let nn = nrm * nrm.transpose();
-                let geo = if len >= spring::MIN_LENGTH {
-                    (Matrix3::identity() - nn) * (tension.tension.max(0.0) / len)
-                } else {
-                    Matrix3::identity() * tension.d_length.max(0.0)
-                };
-                let ks = nn * tension.d_length.max(0.0) + geo;
-                let s = nn * (*hth * tension.d_rate.max(0.0)) + ks * (*hth * *hth);
-                terms.clear();
-                self.terms = terms;
-                self.push_terms(line.a, 1.0);
-                self.push_terms(line.b, -1.0);
-                terms = std::mem::take(&mut self.terms);
-                Self::stamp_terms(&terms, &s, a);
-                if let Some(dl) = delta {
-                    let mut rel = Vector3::zeros();
-                    for t in &terms {
-                        for c in 0..t.cols {
-                            rel += t.j.column(c) * dl[t.dof + c];
-                        }
-                    }
-                    let f = ks * rel;
-                    for t in &terms {
-                        let g = t.j.transpose() * f;
-                        for c in 0..t.cols {
-                            self.kd[t.dof + c] += g[c];
-                        }
-                    }
-                }
-            }
-        }
-        self.terms = terms;
+    }
+
+    /// Built without the `fem` feature: models with FE bodies are refused at load.
+    #[cfg(not(feature = "fem"))]
+    fn evaluate_fe(
+        &mut self,
+        _asm: &mut Option<(&mut Assembly, f64)>,
+        _energy: bool,
+        _delta: Option<&[f64]>,
+        _potential: &mut f64,
+    ) {
+    }
+
+    /// An actuator's line force and tension law at the given end states.
+    #[cfg(feature = "actuators")]
+    fn actuator_line(
+        &mut self,
+        a: usize,
+        pa: [Point3<f64>; 2],
+        vv: [Vector3<f64>; 2],
+        energy: bool,
+        potential: &mut f64,
+    ) -> (spring::LineForce, spring::Tension) {
+        let m = self.actuators[a].1;
+        let act = self.activation[a];
+        let lf = m.evaluate(pa, vv, act);
+        self.actuator_tension[a] = lf.tension;
         if energy {
-            self.energy = Energy { kinetic, potential };
+            *potential += passive_energy(&m, lf.length);
         }
+        (lf, m.tension(lf.length, lf.rate, act).total)
+    }
+
+    /// Built without `actuators`: models with actuators are refused at load, so this is
+    /// never called; it gives no force.
+    #[cfg(not(feature = "actuators"))]
+    fn actuator_line(
+        &mut self,
+        _a: usize,
+        pa: [Point3<f64>; 2],
+        vv: [Vector3<f64>; 2],
+        _energy: bool,
+        _potential: &mut f64,
+    ) -> (spring::LineForce, spring::Tension) {
+        let zero = spring::Tension {
+            tension: 0.0,
+            d_length: 0.0,
+            d_rate: 0.0,
+        };
+        (spring::line_force(pa, vv, |_, _| zero), zero)
     }
 
     /// Computes the constraint rows at the current (start-of-step) state.
@@ -2476,6 +2557,7 @@ fn energy_excess(e0: &Energy, e1: &Energy) -> Option<f64> {
 /// The elastic energy of a Peck muscle's passive element at length `l`, J: the integral of
 /// `γ f_o min((l − l_o)/(l_max − l_o), 1)` from `l_o` (the active and damping parts are not
 /// conservative).
+#[cfg(feature = "actuators")]
 fn passive_energy(m: &PeckMuscle, l: f64) -> f64 {
     let (lo, lmax) = (m.optimal_length, m.max_length);
     let f = m.passive_fraction * m.max_force;
@@ -2493,4 +2575,35 @@ fn revolute_angle(rel: &UnitQuaternion<f64>, u: &Vector3<f64>) -> f64 {
     let q = rel.quaternion();
     let s = q.imag().dot(u);
     2.0 * s.atan2(q.w)
+}
+
+#[cfg(test)]
+mod tests {
+    #[cfg(not(all(feature = "fem", feature = "actuators", feature = "skin")))]
+    #[test]
+    fn models_with_left_out_parts_are_refused() {
+        // The sample model has FE bodies, actuators and simulated skin vertices.
+        let model = nape_format::sample::sample_model();
+        let err = super::World::new(&model, super::Options::default())
+            .expect_err("a left-out part is refused");
+        assert!(matches!(err, super::RuntimeError::Unsupported(_)), "{err}");
+    }
+
+    #[test]
+    fn a_rigid_model_steps_in_every_configuration() {
+        let mut model = nape_format::sample::sample_model();
+        model.fe_bodies.clear();
+        model.actuators.clear();
+        model.springs = Default::default();
+        model.skin = Default::default();
+        model.anchors.clear();
+        if let Some(s) = model.scene.as_mut() {
+            s.activation_tracks.clear();
+        }
+        let mut world = super::World::new(&model, super::Options::default()).expect("rigid");
+        for _ in 0..10 {
+            world.step(1.0 / 60.0).expect("step");
+        }
+        assert_eq!(world.particle_count(), 0);
+    }
 }
