@@ -216,6 +216,18 @@ pub fn assemble(
         });
     }
 
+    // How a head motion spreads over the cervical joints (nape-rig's shares by range of
+    // motion); joints without a share take none.
+    let head_shares: Vec<[f64; 3]> = rig
+        .joints
+        .iter()
+        .map(|j| {
+            j.share.as_ref().map_or([0.0; 3], |s| {
+                [s.flexion_extension, s.lateral_bending, s.axial_rotation]
+            })
+        })
+        .collect();
+
     // Actuators and crossed ligament strands.
     let rigid = |anchors: &mut Anchors, a: &nape_rig::Anchor| -> Result<u32, BakeError> {
         Ok(anchors.add(Anchor::Rigid {
@@ -453,6 +465,7 @@ pub fn assemble(
             bindings,
         },
         scene: None,
+        head_shares,
     };
     model.validate()?;
     Ok((model, report))

@@ -42,6 +42,9 @@ pub enum BakeError {
     /// The rig could not be built from the cleaned anatomy.
     #[error(transparent)]
     Rig(#[from] nape_rig::RigError),
+    /// The scene file is bad or does not fit the model.
+    #[error(transparent)]
+    Scene(#[from] nape_scene::SceneError),
     /// The assembled model breaks a rule of the format (a bug or a hostile input).
     #[error("the assembled model is invalid: {0}")]
     Format(#[from] nape_format::FormatError),

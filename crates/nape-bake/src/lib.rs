@@ -8,9 +8,9 @@
 //! - [`assemble`] builds the full model: nape-rig's bodies (masses from `data/masses.toml`,
 //!   inertia from each closed surface at d = m / v), joints and actuators, the FE muscles with
 //!   the runtime's own rest data, the constraint springs, the skin network and its binding;
-//! - [`scene`] reads a scene file (`pipelines/scenes/*.toml`) and compiles it into joint and
-//!   activation tracks; [`prune`] leaves out what the scene cannot move or does not look at,
-//!   and says why.
+//! - a scene file (`pipelines/scenes/*.toml`) is compiled into joint and activation tracks by
+//!   `nape-scene` against the full model; [`prune`] leaves out what the scene cannot move or
+//!   does not look at, and says why.
 //!
 //! The same inputs give a byte-identical model: nothing depends on time, hash-map order or
 //! the paths the inputs were given by (provenance records paths relative to the artifacts
@@ -35,21 +35,19 @@ pub mod assemble;
 pub mod error;
 pub mod params;
 pub mod prune;
-pub mod scene;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nape_bind::Region;
 use serde::Serialize;
 
 pub use artifacts::Artifacts;
 pub use assemble::AssemblyReport;
 pub use error::BakeError;
+pub use nape_scene::SceneSpec;
 pub use params::BakeParams;
 pub use prune::{Counts, PruneReport};
-pub use scene::SceneSpec;
 
 /// What a bake reads.
 #[derive(Clone, Debug)]
@@ -127,20 +125,6 @@ fn file_name(path: &Path) -> String {
     )
 }
 
-/// The z range of the skin binding's region (the whole skin's for `All`).
-fn region_z(art: &Artifacts) -> [f64; 2] {
-    match art.skin.options.region {
-        Region::Slab { z_min, z_max } | Region::Neck { z_min, z_max, .. } => [z_min, z_max],
-        Region::All => {
-            let z = art.skin_mesh.positions.iter().map(|p| p.z);
-            [
-                z.clone().fold(f64::INFINITY, f64::min),
-                z.fold(f64::NEG_INFINITY, f64::max),
-            ]
-        }
-    }
-}
-
 /// Bakes the artifacts of a pipeline run, for a scene if one is given.
 pub fn bake(inputs: &BakeInputs) -> Result<Baked, BakeError> {
     let mut seconds = BTreeMap::new();
@@ -198,31 +182,7 @@ pub fn bake(inputs: &BakeInputs) -> Result<Baked, BakeError> {
     let (model, prune_report) = match &scene_spec {
         None => (full, None),
         Some((spec, path)) => {
-            let shares: BTreeMap<String, scene::Shares> = rig
-                .joints
-                .iter()
-                .filter_map(|j| {
-                    j.share.as_ref().map(|s| {
-                        (
-                            j.name.clone(),
-                            scene::Shares {
-                                flexion_extension: s.flexion_extension,
-                                lateral_bending: s.lateral_bending,
-                                axial_rotation: s.axial_rotation,
-                            },
-                        )
-                    })
-                })
-                .collect();
-            let mut roi = region_z(&art);
-            if spec.region_all {
-                let z = art.skin_mesh.positions.iter().map(|p| p.z);
-                roi = [
-                    z.clone().fold(f64::INFINITY, f64::min),
-                    z.fold(f64::NEG_INFINITY, f64::max),
-                ];
-            }
-            let compiled = spec.compile(&full, &shares, roi, path)?;
+            let compiled = spec.compile(&full, path)?;
             let (pruned, report) = prune::prune(&full, &compiled);
             pruned.validate()?;
             (pruned, Some(report))

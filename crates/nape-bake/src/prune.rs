@@ -816,6 +816,28 @@ pub fn prune(model: &Model, scene: &Scene) -> (Model, PruneReport) {
         "their actuator was removed",
     );
 
+    // Head shares of the kept joints; a head motion can no longer be spread as the rig says
+    // once part of the chain went, so then they go too.
+    let mut head_shares: Vec<[f64; 3]> = joint_map
+        .iter()
+        .zip(&model.head_shares)
+        .filter(|(kept, _)| kept.is_some())
+        .map(|(_, s)| *s)
+        .collect();
+    let partial = (0..3).any(|c| {
+        let sum: f64 = head_shares.iter().map(|s| s[c]).sum();
+        sum != 0.0 && (sum - 1.0).abs() > 1e-9
+    });
+    if partial {
+        change(
+            "head_shares",
+            "head-motion shares".into(),
+            head_shares.len(),
+            "part of the cervical chain was removed: a head motion cannot be spread over it",
+        );
+        head_shares.clear();
+    }
+
     let pruned = Model {
         provenance: model.provenance.clone(),
         bodies,
@@ -832,6 +854,7 @@ pub fn prune(model: &Model, scene: &Scene) -> (Model, PruneReport) {
             bindings,
         },
         scene: Some(out_scene),
+        head_shares,
     };
     let after = Counts::of(&pruned);
     (

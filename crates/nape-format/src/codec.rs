@@ -23,7 +23,7 @@ pub const FORMAT_NAME: &str = "nape-model";
 pub const VERSION_MAJOR: u32 = 1;
 /// Minor version: additive changes; a reader accepts newer minors and ignores what it does
 /// not know.
-pub const VERSION_MINOR: u32 = 0;
+pub const VERSION_MINOR: u32 = 1;
 /// The only key of the safetensors `__metadata__` map; its value is the JSON document.
 pub const METADATA_KEY: &str = "nape";
 /// Largest header (JSON) length the reader accepts, bytes.
@@ -399,6 +399,13 @@ fn encode_tensors(model: &Model) -> Result<Out, FormatError> {
         j.iter()
             .flat_map(|x| x.limits.iter().flat_map(|r| *r).collect::<Vec<_>>()),
     );
+    if !model.head_shares.is_empty() {
+        o.f64(
+            "joints.head_share",
+            vec![model.head_shares.len(), 3],
+            model.head_shares.iter().flatten().copied(),
+        );
+    }
 
     let a = &model.actuators;
     let na = a.len();
@@ -1007,6 +1014,16 @@ fn decode(doc: Document, t: &mut In<'_>) -> Result<Model, FormatError> {
         });
     }
 
+    // Head-motion shares (1.1; absent when the model has none).
+    let head_shares = if t.infos.contains_key("joints.head_share") {
+        t.f64("joints.head_share", &[nj, 3])?
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect()
+    } else {
+        Vec::new()
+    };
+
     // Actuators.
     let na = doc.actuators.len();
     let aa = t.u32("actuators.anchors", &[na, 2])?;
@@ -1254,6 +1271,7 @@ fn decode(doc: Document, t: &mut In<'_>) -> Result<Model, FormatError> {
         anchors,
         skin,
         scene,
+        head_shares,
     })
 }
 

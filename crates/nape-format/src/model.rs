@@ -33,6 +33,11 @@ pub struct Model {
     pub skin: Skin,
     /// The scene the model was baked for, if any.
     pub scene: Option<Scene>,
+    /// How a head motion is spread over the joints (format 1.1): per joint, in joint order,
+    /// the share `[flexion/extension, lateral bending, axial rotation]` of a whole-head
+    /// rotation that the joint takes about its x, y and z axes (each column sums to 1 over the
+    /// joints, or is all 0). Empty when the model carries no such rule.
+    pub head_shares: Vec<[f64; 3]>,
 }
 
 /// Where a model came from.

@@ -387,6 +387,8 @@ pub fn sample_model() -> Model {
                 sha256: hex,
             }],
         },
+        // The base-skull joint takes the whole of any head motion.
+        head_shares: vec![[1.0; 3], [0.0; 3]],
         bodies,
         joints,
         actuators,

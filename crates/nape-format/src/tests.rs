@@ -257,10 +257,10 @@ fn versions_are_checked() {
     let newer_major = edit(|p| p.doc = p.doc.replace("\"major\":1", "\"major\":2"));
     let e = err(&newer_major);
     assert!(
-        matches!(&e, FormatError::UnsupportedVersion { found, supported } if found == "2.0" && supported == "1.0")
+        matches!(&e, FormatError::UnsupportedVersion { found, supported } if found == "2.1" && supported == "1.1")
     );
     let msg = e.to_string();
-    assert!(msg.contains("2.0") && msg.contains("1.0"), "{msg}");
+    assert!(msg.contains("2.1") && msg.contains("1.1"), "{msg}");
     let older_major = edit(|p| p.doc = p.doc.replace("\"major\":1", "\"major\":0"));
     assert!(matches!(
         err(&older_major),
@@ -269,7 +269,7 @@ fn versions_are_checked() {
 
     // A newer minor version reads, ignoring a tensor this reader does not know.
     let newer_minor = edit(|p| {
-        p.doc = p.doc.replace("\"minor\":0", "\"minor\":3");
+        p.doc = p.doc.replace("\"minor\":1", "\"minor\":3");
         p.tensors.insert(
             "zzz.future".into(),
             (Dtype::F64, vec![1], f64_bytes(&[1.0])),
@@ -278,6 +278,15 @@ fn versions_are_checked() {
     let (model, manifest) = read_with_manifest(&newer_minor).expect("newer minor reads");
     assert_eq!(model, sample_model());
     assert_eq!(manifest.version.to_string(), "1.3");
+    // A 1.0 file has no head shares: it reads with none.
+    let v1_0 = edit(|p| {
+        p.doc = p.doc.replace("\"minor\":1", "\"minor\":0");
+        p.tensors.remove("joints.head_share");
+    });
+    let (model, manifest) = read_with_manifest(&v1_0).expect("a 1.0 file reads");
+    assert_eq!(manifest.version.to_string(), "1.0");
+    assert!(model.head_shares.is_empty());
+    assert_eq!(model.joints, sample_model().joints);
     // The same tensor in a file of this version is an error.
     let unknown = edit(|p| {
         p.tensors.insert(

@@ -161,6 +161,39 @@ impl Model {
             "metadata.joints",
             self.joints.iter().map(|j| j.name.as_str()),
         )?;
+        if !self.head_shares.is_empty() {
+            if self.head_shares.len() != self.joints.len() {
+                return Err(FormatError::invalid(
+                    "joints.head_share",
+                    format!(
+                        "{} rows for {} joints",
+                        self.head_shares.len(),
+                        self.joints.len()
+                    ),
+                ));
+            }
+            for (j, share) in self.head_shares.iter().enumerate() {
+                finite_all(&|| format!("joints.head_share[{j}]"), share)?;
+                if share.iter().any(|s| !(0.0..=1.0).contains(s)) {
+                    return Err(FormatError::invalid(
+                        format!("joints.head_share[{j}]"),
+                        "a share lies outside 0..1",
+                    ));
+                }
+            }
+            for (c, motion) in ["flexion/extension", "lateral bending", "axial rotation"]
+                .iter()
+                .enumerate()
+            {
+                let sum: f64 = self.head_shares.iter().map(|s| s[c]).sum();
+                if sum != 0.0 && (sum - 1.0).abs() > 1e-9 {
+                    return Err(FormatError::invalid(
+                        "joints.head_share",
+                        format!("the {motion} shares sum to {sum}, not 1 (or 0)"),
+                    ));
+                }
+            }
+        }
         for (j, joint) in self.joints.iter().enumerate() {
             index(|| format!("joints.bodies[{j}][0]"), joint.parent, n_bodies)?;
             index(|| format!("joints.bodies[{j}][1]"), joint.child, n_bodies)?;

@@ -358,7 +358,14 @@ fn build(s: &Sizes) -> Model {
         }
     });
 
+    // Head shares, when present, spread each motion evenly over the joints.
+    let head_shares = if joints.is_empty() || g.next().is_multiple_of(2) {
+        Vec::new()
+    } else {
+        vec![[1.0 / joints.len() as f64; 3]; joints.len()]
+    };
     Model {
+        head_shares,
         provenance: Provenance {
             tool: g.name("tool", 0),
             tool_version: "0.1.0".into(),

@@ -39,10 +39,38 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use nape_format::{ActivationTrack, JointKind, JointTrack, Model, Scene};
-use nape_rig::units::{Kind, parse};
+use nape_mesh::quantity::{Kind, parse};
 use serde::Deserialize;
 
-use crate::error::BakeError;
+/// Why a scene file cannot be used: the file and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The scene file.
+        path: std::path::PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is malformed, or does not fit the model.
+    #[error("{}: {message}", path.display())]
+    Invalid {
+        /// The scene file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl SceneError {
+    fn invalid(path: &Path, message: String) -> SceneError {
+        SceneError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        }
+    }
+}
 
 /// A scene file as written.
 #[derive(Clone, Debug, Deserialize)]
@@ -143,17 +171,6 @@ pub struct LevelKey {
     pub level: f64,
 }
 
-/// How a cervical level takes its part of a head motion (nape-rig's shares).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Shares {
-    /// Share of flexion and extension.
-    pub flexion_extension: f64,
-    /// Share of lateral bending.
-    pub lateral_bending: f64,
-    /// Share of axial rotation.
-    pub axial_rotation: f64,
-}
-
 /// A keyed curve in SI units.
 #[derive(Clone, Debug, PartialEq)]
 struct Curve {
@@ -221,8 +238,8 @@ pub enum HeadMotion {
 
 impl SceneSpec {
     /// Reads a scene file.
-    pub fn load(path: &Path) -> Result<SceneSpec, BakeError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BakeError::Io {
+    pub fn load(path: &Path) -> Result<SceneSpec, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,
         })?;
@@ -230,8 +247,8 @@ impl SceneSpec {
     }
 
     /// Parses a scene file's text; `path` names it in errors.
-    pub fn parse(text: &str, path: &Path) -> Result<SceneSpec, BakeError> {
-        let bad = |m: String| BakeError::input(path, m);
+    pub fn parse(text: &str, path: &Path) -> Result<SceneSpec, SceneError> {
+        let bad = |m: String| SceneError::invalid(path, m);
         let file: SceneFile = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
         let q = |s: &str, kind: Kind, what: &str| {
             parse(s, kind).map_err(|e| bad(format!("{what}: {e}")))
@@ -269,7 +286,7 @@ impl SceneSpec {
         let curve = |what: &str,
                      keys: Vec<(f64, f64)>,
                      ease: &Option<String>|
-         -> Result<Curve, BakeError> {
+         -> Result<Curve, SceneError> {
             if keys.is_empty() {
                 return Err(bad(format!("{what}: no keys")));
             }
@@ -296,7 +313,7 @@ impl SceneSpec {
                 smooth,
             })
         };
-        let angle_keys = |what: &str, keys: &[AngleKey]| -> Result<Vec<(f64, f64)>, BakeError> {
+        let angle_keys = |what: &str, keys: &[AngleKey]| -> Result<Vec<(f64, f64)>, SceneError> {
             keys.iter()
                 .map(|k| {
                     Ok((
@@ -383,37 +400,33 @@ impl SceneSpec {
         t
     }
 
-    /// Compiles the scene against a full model: per-joint and per-actuator tracks. `shares`
-    /// gives each cervical ball joint's share of a head motion (by joint name); `roi_z` is the
-    /// region's z range before the margin.
-    pub fn compile(
-        &self,
-        model: &Model,
-        shares: &BTreeMap<String, Shares>,
-        roi_z: [f64; 2],
-        path: &Path,
-    ) -> Result<Scene, BakeError> {
-        let bad = |m: String| BakeError::input(path, m);
+    /// Compiles the scene against a baked model (full or baked for another scene): per-joint
+    /// and per-actuator tracks. Head motions use the model's head shares; the region is the
+    /// z range of its simulated skin vertices (`neck`, the skin binding's region) or of its
+    /// whole skin (`all`), grown by the margin. `path` names the scene file in errors.
+    pub fn compile(&self, model: &Model, path: &Path) -> Result<Scene, SceneError> {
+        let bad = |m: String| SceneError::invalid(path, m);
         let times = self.times();
         let mut joint_values: BTreeMap<u32, Vec<[f64; 3]>> = BTreeMap::new();
         for (motion, curve) in &self.head {
-            if shares.is_empty() {
-                return Err(bad("a head motion needs cervical joints with shares".into()));
+            if model.head_shares.is_empty() {
+                return Err(bad(
+                    "a head motion needs the model's head shares (format 1.1; bake it again)"
+                        .into(),
+                ));
             }
-            for (name, share) in shares {
-                let j = model
-                    .joints
-                    .iter()
-                    .position(|j| &j.name == name)
-                    .ok_or_else(|| bad(format!("no joint {name}")))? as u32;
+            for (j, share) in model.head_shares.iter().enumerate() {
                 let (dof, s) = match motion {
-                    HeadMotion::Flexion => (0, share.flexion_extension),
-                    HeadMotion::Extension => (0, -share.flexion_extension),
-                    HeadMotion::LateralBending => (1, share.lateral_bending),
-                    HeadMotion::AxialRotation => (2, share.axial_rotation),
+                    HeadMotion::Flexion => (0, share[0]),
+                    HeadMotion::Extension => (0, -share[0]),
+                    HeadMotion::LateralBending => (1, share[1]),
+                    HeadMotion::AxialRotation => (2, share[2]),
                 };
+                if s == 0.0 {
+                    continue;
+                }
                 let values = joint_values
-                    .entry(j)
+                    .entry(j as u32)
                     .or_insert_with(|| vec![[0.0; 3]; times.len()]);
                 for (v, &t) in values.iter_mut().zip(&times) {
                     v[dof] += s * curve.at(t);
@@ -471,7 +484,10 @@ impl SceneSpec {
             name: self.name.clone(),
             duration: self.duration,
             gravity: [0.0, 0.0, -self.gravity],
-            roi_z: [roi_z[0] - self.region_margin, roi_z[1] + self.region_margin],
+            roi_z: {
+                let roi_z = region_z(model, self.region_all);
+                [roi_z[0] - self.region_margin, roi_z[1] + self.region_margin]
+            },
             joint_tracks: joint_values
                 .into_iter()
                 .map(|(joint, values)| JointTrack {
@@ -490,6 +506,36 @@ impl SceneSpec {
                 .collect(),
         })
     }
+}
+
+/// The z range of the model's simulated skin vertices (`all`: of every skin vertex); the
+/// FE nodes' when the model has no such skin; `[0, 0]` for a model with neither.
+fn region_z(model: &Model, all: bool) -> [f64; 2] {
+    let skin = &model.skin;
+    let skin_z = z_range(
+        skin.vertices
+            .iter()
+            .zip(&skin.bindings)
+            .filter(|(_, b)| all || b.kind != nape_format::BindingKind::Static)
+            .map(|(v, _)| v[2]),
+    );
+    skin_z
+        .or_else(|| {
+            z_range(
+                model
+                    .fe_bodies
+                    .iter()
+                    .flat_map(|f| f.nodes.iter().map(|n| n[2])),
+            )
+        })
+        .unwrap_or([0.0, 0.0])
+}
+
+/// `[min, max]` of `z`, `None` when empty.
+fn z_range(z: impl Iterator<Item = f64>) -> Option<[f64; 2]> {
+    z.fold(None, |r, z| {
+        Some(r.map_or([z, z], |[lo, hi]: [f64; 2]| [lo.min(z), hi.max(z)]))
+    })
 }
 
 /// Whether `name` matches `pattern`, where `*` stands for any run of characters.
@@ -577,5 +623,63 @@ mod tests {
                 .unwrap_or_default();
             assert!(e.contains("s.toml") && e.contains(needle), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn compiling_spreads_head_motions_by_the_models_shares_and_matches_actuators() {
+        let model = nape_format::sample::sample_model();
+        let text = "[scene]\nname = \"t\"\nduration = \"1 s\"\nsamples_per_second = 10\n\
+                    [[head]]\nmotion = \"extension\"\n\
+                    keys = [{ time = \"0 s\", angle = \"0 deg\" }, { time = \"1 s\", angle = \"10 deg\" }]\n\
+                    [[joint]]\nname = \"skull-mandible\"\nease = \"linear\"\n\
+                    keys = [{ time = \"0 s\", angle = \"0 deg\" }, { time = \"1 s\", angle = \"20 deg\" }]\n\
+                    [[activation]]\nactuators = [\"anterior_*\"]\n\
+                    keys = [{ time = \"0 s\", level = 0.0 }, { time = \"1 s\", level = 0.5 }]\n";
+        let path = Path::new("t.toml");
+        let spec = SceneSpec::parse(text, path).unwrap_or_else(|e| panic!("{e}"));
+        let scene = spec.compile(&model, path).unwrap_or_else(|e| panic!("{e}"));
+        // Joint 0 takes the whole extension (share 1), as a negative flexion angle; joint 1 is
+        // driven directly; the sample's second joint has no share.
+        assert_eq!(scene.joint_tracks.len(), 2);
+        let head = &scene.joint_tracks[0];
+        assert_eq!((head.joint, head.times.len()), (0, 11));
+        let last = head.values[10];
+        assert!(
+            (last[0] + 10f64.to_radians()).abs() < 1e-12 && last[1] == 0.0,
+            "{last:?}"
+        );
+        let jaw = &scene.joint_tracks[1];
+        assert!(
+            (jaw.values[5][0] - 10f64.to_radians()).abs() < 1e-12,
+            "linear half way"
+        );
+        assert_eq!(scene.activation_tracks.len(), 1);
+        assert!((scene.activation_tracks[0].values[10] - 0.5).abs() < 1e-15);
+        assert_eq!(scene.gravity, [0.0, 0.0, -9.81]);
+        assert!(scene.roi_z[0] <= scene.roi_z[1]);
+        let mut with_scene = model.clone();
+        with_scene.scene = Some(scene);
+        with_scene.validate().unwrap_or_else(|e| panic!("{e}"));
+
+        // Without shares a head motion cannot be compiled; an unknown actuator is named.
+        let mut bare = model.clone();
+        bare.head_shares.clear();
+        let e = spec
+            .compile(&bare, path)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("t.toml") && e.contains("head shares"), "{e}");
+        let text = "[scene]\nname = \"t\"\nduration = \"1 s\"\n[[activation]]\nactuators = [\"masseter\"]\n\
+                    keys = [{ time = \"0 s\", level = 0.0 }]\n";
+        let e = SceneSpec::parse(text, path)
+            .and_then(|s| s.compile(&model, path))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("masseter") && e.contains("anterior_digastric"),
+            "{e}"
+        );
     }
 }
