@@ -34,6 +34,8 @@
 //! assert!((4.0 * x[0] + x[1] - 1.0).abs() < 1e-12 && (x[0] + 3.0 * x[1] - 2.0).abs() < 1e-12);
 //! ```
 
+use std::sync::Arc;
+
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -262,9 +264,55 @@ impl SymMatrix {
 pub struct Assembly {
     n: usize,
     pairs: Vec<(u32, u32)>,
-    slots: Vec<u32>,
+    slots: Arc<[u32]>,
     cursor: usize,
     matrix: Option<SymMatrix>,
+}
+
+/// Something assembly code adds matrix entries to: an [`Assembly`], or an
+/// [`AssemblyPart`] that another thread fills.
+pub trait Adder {
+    /// Adds `v` to entry `(i, j)` (and `(j, i)`), as [`Assembly::add`].
+    fn add(&mut self, i: usize, j: usize, v: f64);
+}
+
+impl Adder for Assembly {
+    #[inline]
+    fn add(&mut self, i: usize, j: usize, v: f64) {
+        Assembly::add(self, i, j, v);
+    }
+}
+
+/// A stretch of an assembly's replay filled on another thread: it replays the adds from a
+/// given position into private values, which [`Assembly::absorb`] sums into the matrix.
+#[derive(Debug, Clone)]
+pub struct AssemblyPart {
+    slots: Arc<[u32]>,
+    cursor: usize,
+    values: Vec<f64>,
+}
+
+impl AssemblyPart {
+    /// Zeroes the values and starts replaying at add number `position`.
+    pub fn reset(&mut self, position: usize) {
+        self.values.fill(0.0);
+        self.cursor = position;
+    }
+
+    /// The adds replayed so far, counted from the start of the whole sequence.
+    pub fn position(&self) -> usize {
+        self.cursor
+    }
+}
+
+impl Adder for AssemblyPart {
+    #[inline]
+    fn add(&mut self, _i: usize, _j: usize, v: f64) {
+        if let Some(&s) = self.slots.get(self.cursor) {
+            self.values[s as usize] += v;
+        }
+        self.cursor += 1;
+    }
 }
 
 impl Assembly {
@@ -273,7 +321,7 @@ impl Assembly {
         Assembly {
             n,
             pairs: Vec::new(),
-            slots: Vec::new(),
+            slots: Arc::from(Vec::new()),
             cursor: 0,
             matrix: None,
         }
@@ -315,7 +363,8 @@ impl Assembly {
                 m.slot(i as usize, j as usize)
                     .map_or(u32::MAX, |s| s as u32)
             })
-            .collect();
+            .collect::<Vec<u32>>()
+            .into();
         self.pairs = Vec::new();
         self.matrix = Some(m);
         self.cursor = 0;
@@ -327,6 +376,41 @@ impl Assembly {
             m.values.fill(0.0);
         }
         self.cursor = 0;
+    }
+
+    /// The number of adds made so far in this pass (collecting or replaying).
+    pub fn position(&self) -> usize {
+        match self.matrix {
+            None => self.pairs.len(),
+            Some(_) => self.cursor,
+        }
+    }
+
+    /// In a replay, skips to add number `position` (the adds in between are made by
+    /// [`AssemblyPart`]s).
+    pub fn skip_to(&mut self, position: usize) {
+        if self.matrix.is_some() {
+            self.cursor = position;
+        }
+    }
+
+    /// A part for another thread, replaying into its own values (empty before
+    /// [`Assembly::finish_pattern`]).
+    pub fn part(&self) -> AssemblyPart {
+        AssemblyPart {
+            slots: self.slots.clone(),
+            cursor: 0,
+            values: vec![0.0; self.matrix.as_ref().map_or(0, SymMatrix::nnz)],
+        }
+    }
+
+    /// Adds a part's values into the matrix.
+    pub fn absorb(&mut self, part: &AssemblyPart) {
+        if let Some(m) = &mut self.matrix {
+            for (v, p) in m.values.iter_mut().zip(&part.values) {
+                *v += p;
+            }
+        }
     }
 
     /// Ends a replay; fails if it made a different number of adds than the collecting pass.

@@ -327,3 +327,33 @@ fn a_filtered_matrix_keeps_the_blocks_and_preconditions_the_full_one() {
     assert!(info.converged && info.iterations < 10, "{info:?}");
     assert!(max_diff(&x, &want) < 1e-9);
 }
+
+#[test]
+fn parts_replayed_on_threads_sum_to_the_sequential_assembly() {
+    let n = 300;
+    let entries = spd(n, 41);
+    let want = assemble(n, &entries);
+    let mut a = assemble(n, &entries);
+    // Replay again: the first half here, the second half in a part on another thread.
+    let half = entries.len() / 2;
+    a.begin();
+    for &(i, j, v) in &entries[..half] {
+        a.add(i, j, v);
+    }
+    let mut part = a.part();
+    part.reset(half);
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            for &(i, j, v) in &entries[half..] {
+                Adder::add(&mut part, i, j, v);
+            }
+        });
+    });
+    assert_eq!(part.position(), entries.len());
+    a.skip_to(entries.len());
+    a.absorb(&part);
+    a.end().expect("the whole sequence");
+    for (x, y) in a.matrix().values().iter().zip(want.matrix().values()) {
+        assert!((x - y).abs() <= 1e-15 * y.abs().max(1.0));
+    }
+}

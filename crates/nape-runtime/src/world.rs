@@ -49,6 +49,8 @@ use nalgebra::{
     Isometry3, Matrix3, Matrix3x6, Matrix6, Point3, Translation3, UnitQuaternion, Vector3,
 };
 use nape_format::{Anchor, BindingKind, JointKind, Model, Motion};
+#[cfg(feature = "fem")]
+use nape_linalg::Adder;
 use nape_linalg::{Assembly, Ldlt, LinalgError, gmres};
 
 #[cfg(feature = "fem")]
@@ -186,8 +188,8 @@ pub struct Options {
     /// Off by default: on the BodyParts3D neck neither variant converges in 30 GMRES
     /// iterations with a one-step-old factor (docs/runtime.md).
     pub warp_stale_factor: bool,
-    /// Threads for the numeric factorization and solves (1: sequential). Force evaluation
-    /// and assembly are sequential.
+    /// Threads (1: sequential). With 2 or more, the FE evaluation and assembly run on two
+    /// threads (models with at least 256 elements) and the factorization on `threads`.
     pub threads: usize,
     /// Project the dynamic bodies back onto the joint constraints after every step (a small
     /// dense solve in the mass metric).
@@ -439,6 +441,12 @@ pub struct World {
     eval_scratch: ElementEval,
     terms: Vec<Term>,
     free_components: Vec<FreeComponent>,
+    /// Where each FE element's adds start in the assembly sequence (and where they end).
+    #[cfg(feature = "fem")]
+    fe_positions: Vec<usize>,
+    /// The second thread's FE buffers.
+    #[cfg(feature = "fem")]
+    fe_threads: Option<FeThread>,
     /// Rotation of each particle's neighbourhood now (FE nodes: the polar rotations of
     /// their elements averaged; skin particles: their carrier's), for the warped stale
     /// factor.
@@ -942,6 +950,10 @@ impl World {
             eval_scratch: ElementEval::default(),
             terms: Vec::new(),
             free_components: Vec::new(),
+            #[cfg(feature = "fem")]
+            fe_positions: Vec::new(),
+            #[cfg(feature = "fem")]
+            fe_threads: None,
             node_rot: vec![Matrix3::identity(); np],
             node_rot_factor: vec![Matrix3::identity(); np],
             body_rot_factor: Vec::new(),
@@ -1640,7 +1652,9 @@ impl World {
     }
 
     /// The FE part of [`World::evaluate`]: element forces, Rayleigh β damping, strain
-    /// energy, tangent blocks, node rotations.
+    /// energy, tangent blocks, node rotations; on two threads when
+    /// [`Options::threads`] > 1 and the model has enough elements (the second half of the
+    /// elements replays its adds into an [`nape_linalg::AssemblyPart`]).
     #[cfg(feature = "fem")]
     fn evaluate_fe(
         &mut self,
@@ -1649,113 +1663,155 @@ impl World {
         delta: Option<&[f64]>,
         potential: &mut f64,
     ) {
-        let mut inverted = 0;
-        let tangent = if asm.is_some() {
-            Tangent::Warped
-        } else {
-            Tangent::None
-        };
-        let mut xs = [Point3::origin(); fem::MAX_NODES];
-        let mut vs = [Vector3::zeros(); fem::MAX_NODES];
-        let mut damp = [Vector3::zeros(); fem::MAX_NODES];
-        let mut cblk = [Matrix3::zeros(); fem::MAX_NODES * fem::MAX_NODES];
-        let track_rotations = asm.is_some() && !self.elements.is_empty();
-        if track_rotations {
+        let tangent = asm.is_some();
+        let track = tangent && !self.elements.is_empty();
+        if track {
             self.node_rot.iter_mut().for_each(|r| *r = Matrix3::zeros());
         }
-        for e in &self.elements {
-            let n = e.element.kind().node_count();
-            for k in 0..n {
-                let i = e.nodes[k] as usize;
-                xs[k] = Point3::from(self.x[i]);
-                vs[k] = self.v[i];
-            }
-            let out = &mut self.eval_scratch;
-            e.element.corotated(&xs[..n], tangent, out);
-            if out.inverted() {
-                inverted += 1;
-            }
-            let rot = out.polar.rotation;
-            if track_rotations {
-                for k in 0..n {
-                    self.node_rot[e.nodes[k] as usize] += rot;
+        let ndof = self.ndof;
+        let np = self.x.len();
+        let World {
+            elements,
+            x,
+            v,
+            force,
+            node_rot,
+            kd,
+            eval_scratch,
+            options,
+            fe_positions,
+            fe_threads,
+            ..
+        } = self;
+        let replaying = asm.as_ref().is_some_and(|(a, _)| a.is_replaying());
+        let parallel = options.threads > 1
+            && elements.len() >= 256
+            && replaying
+            && fe_positions.len() == elements.len() + 1;
+        let (inverted, pot) = match asm.as_mut() {
+            Some((a, hth)) if parallel => {
+                let hth = *hth;
+                let split = elements.len() / 2;
+                let t = fe_threads.get_or_insert_with(|| FeThread {
+                    part: a.part(),
+                    force: Vec::new(),
+                    node_rot: Vec::new(),
+                    kd: Vec::new(),
+                    scratch: ElementEval::default(),
+                });
+                t.part.reset(fe_positions[split]);
+                t.force.clear();
+                t.force.resize(ndof, 0.0);
+                t.kd.clear();
+                t.kd.resize(ndof, 0.0);
+                t.node_rot.clear();
+                t.node_rot.resize(np, Matrix3::zeros());
+                let (first, second) = elements.split_at(split);
+                let (x, v) = (&x[..], &v[..]);
+                let FeThread {
+                    part,
+                    force: force2,
+                    node_rot: rot2,
+                    kd: kd2,
+                    scratch: scratch2,
+                } = t;
+                let (r1, r2) = std::thread::scope(|s| {
+                    let h = s.spawn(|| {
+                        fe_chunk(
+                            second,
+                            x,
+                            v,
+                            Some((&mut *part, hth)),
+                            energy,
+                            delta,
+                            FeOut {
+                                force: force2,
+                                node_rot: track.then_some(&mut rot2[..]),
+                                kd: kd2,
+                            },
+                            scratch2,
+                        )
+                    });
+                    let r1 = fe_chunk(
+                        first,
+                        x,
+                        v,
+                        Some((&mut **a, hth)),
+                        energy,
+                        delta,
+                        FeOut {
+                            force: &mut force[..],
+                            node_rot: track.then_some(&mut node_rot[..]),
+                            kd: &mut kd[..],
+                        },
+                        eval_scratch,
+                    );
+                    let r2 = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                    (r1, r2)
+                });
+                a.skip_to(fe_positions[elements.len()]);
+                a.absorb(part);
+                for (f, g) in force.iter_mut().zip(force2.iter()) {
+                    *f += g;
                 }
-            }
-            if asm.is_some() {
-                // β R K Rᵀ: the warped tangent is R K Rᵀ already (α M is per particle).
-                let beta = e.rayleigh.beta;
-                for i in 0..n {
-                    let mut f = Vector3::zeros();
-                    for j in 0..n {
-                        let c = out.tangent[i * n + j] * beta;
-                        f -= c * vs[j];
-                        cblk[i * n + j] = c;
+                if delta.is_some() {
+                    for (f, g) in kd.iter_mut().zip(kd2.iter()) {
+                        *f += g;
                     }
-                    damp[i] = f;
                 }
-            } else {
-                let rayleigh = Rayleigh {
-                    alpha: 0.0,
-                    beta: e.rayleigh.beta,
-                };
-                e.element
-                    .damping(&rot, &vs[..n], rayleigh, &mut damp[..n], None);
-            }
-            if energy {
-                let rest = e.element.rest_positions();
-                let rt = rot.transpose();
-                for k in 0..n {
-                    let y = rt * xs[k].coords - rest[k];
-                    *potential += 0.5 * y.dot(&(-(rt * out.forces[k])));
-                }
-            }
-            for k in 0..n {
-                let d = 3 * e.nodes[k] as usize;
-                let f = out.forces[k] + damp[k];
-                for c in 0..3 {
-                    self.force[d + c] += f[c];
-                }
-            }
-            if let Some(dl) = delta {
-                for i in 0..n {
-                    let di = 3 * e.nodes[i] as usize;
-                    let mut acc = Vector3::zeros();
-                    for j in 0..n {
-                        let dj = 3 * e.nodes[j] as usize;
-                        acc +=
-                            out.tangent[i * n + j] * Vector3::new(dl[dj], dl[dj + 1], dl[dj + 2]);
-                    }
-                    for c in 0..3 {
-                        self.kd[di + c] += acc[c];
+                if track {
+                    for (r, q) in node_rot.iter_mut().zip(rot2.iter()) {
+                        *r += q;
                     }
                 }
+                (r1.0 + r2.0, r1.1 + r2.1)
             }
-            if let Some((a, hth)) = asm.as_mut() {
-                let (h1, h2) = (*hth, *hth * *hth);
-                for i in 0..n {
-                    let di = 3 * e.nodes[i] as usize;
-                    for j in 0..=i {
-                        let dj = 3 * e.nodes[j] as usize;
-                        let blk = out.tangent[i * n + j] * h2 + cblk[i * n + j] * h1;
-                        if i == j {
-                            for r in 0..3 {
-                                for c in 0..=r {
-                                    a.add(di + r, di + c, blk[(r, c)]);
-                                }
-                            }
-                        } else {
-                            for r in 0..3 {
-                                for c in 0..3 {
-                                    a.add(di + r, dj + c, blk[(r, c)]);
-                                }
-                            }
-                        }
-                    }
+            Some((a, hth)) if !replaying => {
+                // The collecting pass: one element at a time, recording where each one's adds
+                // start (the threaded replay needs it).
+                let hth = *hth;
+                fe_positions.clear();
+                let (mut inv, mut pot) = (0, 0.0);
+                for e in 0..elements.len() {
+                    fe_positions.push(a.position());
+                    let r = fe_chunk(
+                        &elements[e..e + 1],
+                        x,
+                        v,
+                        Some((&mut **a, hth)),
+                        energy,
+                        delta,
+                        FeOut {
+                            force: &mut force[..],
+                            node_rot: track.then_some(&mut node_rot[..]),
+                            kd: &mut kd[..],
+                        },
+                        eval_scratch,
+                    );
+                    inv += r.0;
+                    pot += r.1;
                 }
+                fe_positions.push(a.position());
+                (inv, pot)
             }
-        }
+            other => fe_chunk(
+                elements,
+                x,
+                v,
+                other.map(|(a, h)| (&mut **a, *h)),
+                energy,
+                delta,
+                FeOut {
+                    force: &mut force[..],
+                    node_rot: track.then_some(&mut node_rot[..]),
+                    kd: &mut kd[..],
+                },
+                eval_scratch,
+            ),
+        };
+        *potential += pot;
         self.inverted = inverted;
-        if track_rotations {
+        if track {
             let fe_nodes = *self.fe_node_offsets.last().unwrap_or(&0);
             for r in &mut self.node_rot[..fe_nodes] {
                 *r = if r.norm_squared() > 0.0 {
@@ -2544,6 +2600,143 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// Where a chunk of FE elements writes: generalized forces, node rotation sums, `K δ`.
+#[cfg(feature = "fem")]
+struct FeOut<'a> {
+    force: &'a mut [f64],
+    node_rot: Option<&'a mut [Matrix3<f64>]>,
+    kd: &'a mut [f64],
+}
+
+/// The second thread's buffers, kept between steps.
+#[cfg(feature = "fem")]
+#[derive(Debug)]
+struct FeThread {
+    part: nape_linalg::AssemblyPart,
+    force: Vec<f64>,
+    node_rot: Vec<Matrix3<f64>>,
+    kd: Vec<f64>,
+    scratch: ElementEval,
+}
+
+/// Evaluates a run of FE elements: forces (elastic and Rayleigh β) into `out.force`, with
+/// an adder also the blocks of `(hθ)² K + hθ C` and, with `delta`, `K δ`; returns the
+/// inverted elements and the strain energy.
+#[cfg(feature = "fem")]
+#[allow(clippy::too_many_arguments)]
+fn fe_chunk<A: Adder>(
+    elements: &[FeElem],
+    x: &[Vector3<f64>],
+    v: &[Vector3<f64>],
+    mut asm: Option<(&mut A, f64)>,
+    energy: bool,
+    delta: Option<&[f64]>,
+    mut out: FeOut<'_>,
+    eval: &mut ElementEval,
+) -> (usize, f64) {
+    let tangent = if asm.is_some() {
+        Tangent::Warped
+    } else {
+        Tangent::None
+    };
+    let mut inverted = 0;
+    let mut potential = 0.0;
+    let mut xs = [Point3::origin(); fem::MAX_NODES];
+    let mut vs = [Vector3::zeros(); fem::MAX_NODES];
+    let mut damp = [Vector3::zeros(); fem::MAX_NODES];
+    let mut cblk = [Matrix3::zeros(); fem::MAX_NODES * fem::MAX_NODES];
+    for e in elements {
+        let n = e.element.kind().node_count();
+        for k in 0..n {
+            let i = e.nodes[k] as usize;
+            xs[k] = Point3::from(x[i]);
+            vs[k] = v[i];
+        }
+        e.element.corotated(&xs[..n], tangent, eval);
+        if eval.inverted() {
+            inverted += 1;
+        }
+        let rot = eval.polar.rotation;
+        if let Some(r) = out.node_rot.as_deref_mut() {
+            for k in 0..n {
+                r[e.nodes[k] as usize] += rot;
+            }
+        }
+        if asm.is_some() {
+            // β R K Rᵀ: the warped tangent is R K Rᵀ already (α M is per particle).
+            let beta = e.rayleigh.beta;
+            for i in 0..n {
+                let mut f = Vector3::zeros();
+                for j in 0..n {
+                    let c = eval.tangent[i * n + j] * beta;
+                    f -= c * vs[j];
+                    cblk[i * n + j] = c;
+                }
+                damp[i] = f;
+            }
+        } else {
+            let rayleigh = Rayleigh {
+                alpha: 0.0,
+                beta: e.rayleigh.beta,
+            };
+            e.element
+                .damping(&rot, &vs[..n], rayleigh, &mut damp[..n], None);
+        }
+        if energy {
+            let rest = e.element.rest_positions();
+            let rt = rot.transpose();
+            for k in 0..n {
+                let y = rt * xs[k].coords - rest[k];
+                potential += 0.5 * y.dot(&(-(rt * eval.forces[k])));
+            }
+        }
+        for k in 0..n {
+            let d = 3 * e.nodes[k] as usize;
+            let f = eval.forces[k] + damp[k];
+            for c in 0..3 {
+                out.force[d + c] += f[c];
+            }
+        }
+        if let Some(dl) = delta {
+            for i in 0..n {
+                let di = 3 * e.nodes[i] as usize;
+                let mut acc = Vector3::zeros();
+                for j in 0..n {
+                    let dj = 3 * e.nodes[j] as usize;
+                    acc += eval.tangent[i * n + j] * Vector3::new(dl[dj], dl[dj + 1], dl[dj + 2]);
+                }
+                for c in 0..3 {
+                    out.kd[di + c] += acc[c];
+                }
+            }
+        }
+        if let Some((a, hth)) = asm.as_mut() {
+            let (h1, h2) = (*hth, *hth * *hth);
+            for i in 0..n {
+                let di = 3 * e.nodes[i] as usize;
+                for j in 0..=i {
+                    let dj = 3 * e.nodes[j] as usize;
+                    let blk = eval.tangent[i * n + j] * h2 + cblk[i * n + j] * h1;
+                    if i == j {
+                        for r in 0..3 {
+                            for c in 0..=r {
+                                a.add(di + r, di + c, blk[(r, c)]);
+                            }
+                        }
+                    } else {
+                        for r in 0..3 {
+                            for c in 0..3 {
+                                a.add(di + r, dj + c, blk[(r, c)]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    (inverted, potential)
 }
 
 /// The energy gained from `e0` to `e1` beyond the tolerance (1e-6 of the energies' scale),

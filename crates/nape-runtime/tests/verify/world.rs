@@ -301,7 +301,12 @@ fn kinematic_bodies_follow_the_joint_tracks() {
 
 /// A box of hexes hanging from zero-length constraint springs on its top nodes.
 fn hanging_box(k: f64) -> (Model, crate::common::Mesh, Vec<usize>) {
-    let mesh = box_mesh(FemKind::Hex8, [4, 2, 2], [0.04, 0.01, 0.01], 0.0);
+    hanging_box_n([4, 2, 2], k)
+}
+
+/// [`hanging_box`] with `n` hexes per axis.
+fn hanging_box_n(n: [usize; 3], k: f64) -> (Model, crate::common::Mesh, Vec<usize>) {
+    let mesh = box_mesh(FemKind::Hex8, n, [0.04, 0.01, 0.01], 0.0);
     let elements = mesh.elements(&MUSCLE);
     let masses = lumped_masses(&mesh, &elements);
     let mut model = Model::default();
@@ -875,3 +880,35 @@ fn golden_digest_pins_deterministic_stepping() {
 
 /// Recorded with the first version of the stepper (BE, direct, post-stabilised).
 const GOLDEN: u64 = 0xdd84_268b_718b_b8e7;
+
+#[test]
+fn two_threads_step_like_one() {
+    // 384 hexes: enough for the threaded FE evaluation; swing the box's suspension by
+    // prescribing nothing, just gravity and the Rayleigh-damped fall into the springs.
+    let (model, _, _) = hanging_box_n([16, 6, 4], 2.0e3);
+    let run = |threads: usize| {
+        let opts = Options {
+            threads,
+            ..Options::default()
+        };
+        let mut world = World::new(&model, opts).unwrap();
+        for _ in 0..20 {
+            world.step(1.0 / 60.0).unwrap();
+        }
+        world.particle_positions().to_vec()
+    };
+    let (one, two) = (run(1), run(2));
+    let diff = one
+        .iter()
+        .zip(&two)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    let sag = one
+        .iter()
+        .zip(&model.fe_bodies[0].nodes)
+        .map(|(a, b)| (a - Vector3::from(*b)).norm())
+        .fold(0.0, f64::max);
+    println!("one vs two threads: largest difference {diff:.3e} m (sag {sag:.3e} m)");
+    assert!(sag > 1e-7);
+    assert!(diff < 1e-9 * sag.max(1e-3), "{diff}");
+}
