@@ -258,10 +258,16 @@ mod tests {
         let w = clamp(CellKind::Wedge6, [0.7, 0.5, 1.1]);
         assert!((w[0] - 0.6).abs() < 1e-12 && (w[1] - 0.4).abs() < 1e-12 && w[2] == 1.0);
         assert_eq!(clamp(CellKind::Wedge6, [-0.1, 0.5, 0.0]), [0.0, 0.5, 0.0]);
+        // (λ0..λ3) = (−0.2, 0.5, 0.5, 0.2): the nearest point of the simplex subtracts the
+        // same θ = 0.2 / 3 from the three positive coordinates and zeroes λ0.
         let t = clamp(CellKind::Tet4, [0.5, 0.5, 0.2]);
         assert!(outside(CellKind::Tet4, t) < 1e-15, "{t:?}");
+        let theta = 0.2 / 3.0;
         assert!(
-            (t[0] - 0.4).abs() < 1e-12 && (t[1] - 0.4).abs() < 1e-12 && (t[2] - 0.2).abs() < 1e-12
+            (t[0] - (0.5 - theta)).abs() < 1e-12
+                && (t[1] - (0.5 - theta)).abs() < 1e-12
+                && (t[2] - (0.2 - theta)).abs() < 1e-12,
+            "{t:?}"
         );
         let t = clamp(CellKind::Tet4, [-0.1, 0.3, 0.3]);
         assert!(outside(CellKind::Tet4, t) < 1e-15 && t[0] == 0.0, "{t:?}");
