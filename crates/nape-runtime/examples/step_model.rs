@@ -18,6 +18,14 @@ fn cpu_ns() -> Option<u64> {
         .ok()
 }
 
+/// Peak resident memory of this process, MiB (Linux `VmHWM`), if readable.
+fn peak_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
@@ -130,5 +138,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         1e3 * moved,
         world.energy(),
     );
+    if let Some(peak) = peak_mib() {
+        println!("peak resident memory {peak:.0} MiB");
+    }
     Ok(())
 }
