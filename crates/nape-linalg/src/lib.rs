@@ -39,7 +39,6 @@ use std::sync::Arc;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymmetricOrdering,
@@ -470,7 +469,14 @@ fn symbolic_of(m: &SymMatrix) -> Result<SymbolicCholesky<usize>, LinalgError> {
 /// (SPD) is then factored first and the multipliers see its Schur complement, which is
 /// stable for any size of the regularisation; eliminating a multiplier row early (as AMD on
 /// the whole matrix may) divides by its tiny diagonal and wrecks the primal pivots.
-fn symbolic_kkt(m: &SymMatrix, n_primal: usize) -> Result<SymbolicCholesky<usize>, LinalgError> {
+///
+/// The matrix is stored permuted (the pattern once, the values scattered at each
+/// factorization) and faer factors it in identity order: faer's own permutation of the whole
+/// matrix at every numeric factorization took 7 % of a step on the BodyParts3D neck.
+fn symbolic_kkt(
+    m: &SymMatrix,
+    n_primal: usize,
+) -> Result<(SymbolicCholesky<usize>, Permuted), LinalgError> {
     let n = m.dim();
     check_dim(n, n.max(n_primal))?;
     let mut col_ptr = Vec::with_capacity(n_primal + 1);
@@ -504,14 +510,61 @@ fn symbolic_kkt(m: &SymMatrix, n_primal: usize) -> Result<SymbolicCholesky<usize
         fwd[i] = i;
         inv[i] = i;
     }
-    let perm = PermRef::new_checked(&fwd, &inv, n);
-    factorize_symbolic_cholesky(
-        m.faer().symbolic(),
-        Side::Lower,
-        SymmetricOrdering::Custom(perm),
+    // The permuted pattern: entry (r, c) of `m` is entry (inv[r], inv[c]).
+    let mut pairs = Vec::with_capacity(m.nnz());
+    for c in 0..n {
+        for &r in &m.row_idx[m.col_ptr[c]..m.col_ptr[c + 1]] {
+            pairs.push((inv[r], inv[c]));
+        }
+    }
+    let matrix = SymMatrix::from_pattern(n, pairs.iter().copied());
+    let map = pairs
+        .iter()
+        .map(|&(r, c)| matrix.slot(r, c).unwrap_or(usize::MAX))
+        .collect();
+    // faer's symbolic analysis in identity order reads the upper triangle: the transpose of
+    // our lower one (the numeric factorization then takes the lower one without copying).
+    let mut up_ptr = vec![0usize; n + 1];
+    for &r in &matrix.row_idx {
+        up_ptr[r + 1] += 1;
+    }
+    for c in 0..n {
+        up_ptr[c + 1] += up_ptr[c];
+    }
+    let mut fill = up_ptr.clone();
+    let mut up_rows = vec![0usize; matrix.nnz()];
+    for c in 0..n {
+        for &r in &matrix.row_idx[matrix.col_ptr[c]..matrix.col_ptr[c + 1]] {
+            up_rows[fill[r]] = c;
+            fill[r] += 1;
+        }
+    }
+    let upper = SymbolicSparseColMatRef::new_checked(n, n, &up_ptr, None, &up_rows);
+    let symbolic = factorize_symbolic_cholesky(
+        upper,
+        Side::Upper,
+        SymmetricOrdering::Identity,
         symbolic_params(),
     )
-    .map_err(|e| LinalgError::Analysis(format!("{e:?}")))
+    .map_err(|e| LinalgError::Analysis(format!("{e:?}")))?;
+    Ok((
+        symbolic,
+        Permuted {
+            fwd,
+            matrix,
+            map,
+            work: vec![0.0; n],
+        },
+    ))
+}
+
+/// A matrix kept in a fixed permuted order: `matrix[i][j] = A[fwd[i]][fwd[j]]`; `map` sends
+/// each slot of A to its slot in `matrix`.
+struct Permuted {
+    fwd: Vec<usize>,
+    matrix: SymMatrix,
+    map: Vec<usize>,
+    work: Vec<f64>,
 }
 
 fn check_finite(m: &SymMatrix) -> Result<(), LinalgError> {
@@ -553,6 +606,7 @@ pub struct Ldlt {
     mem: MemBuffer,
     factored: bool,
     par: Par,
+    permuted: Option<Permuted>,
 }
 
 impl Ldlt {
@@ -569,9 +623,16 @@ impl Ldlt {
     /// are primal (A SPD, expected pivots positive) and the rest multipliers (D ≥ 0,
     /// expected pivots negative), ordering the multipliers last (see [`Ldlt`]).
     pub fn new_kkt(pattern: &SymMatrix, n_primal: usize) -> Result<Ldlt, LinalgError> {
-        let n = pattern.dim();
-        let signs = (0..n).map(|i| if i < n_primal { 1 } else { -1 }).collect();
-        Self::with_symbolic(symbolic_kkt(pattern, n_primal)?, Some(signs))
+        let (symbolic, permuted) = symbolic_kkt(pattern, n_primal)?;
+        // Signs in the permuted order.
+        let signs = permuted
+            .fwd
+            .iter()
+            .map(|&old| if old < n_primal { 1 } else { -1 })
+            .collect();
+        let mut l = Self::with_symbolic(symbolic, Some(signs))?;
+        l.permuted = Some(permuted);
+        Ok(l)
     }
 
     fn with_symbolic(
@@ -593,6 +654,7 @@ impl Ldlt {
             mem,
             factored: false,
             par: Par::Seq,
+            permuted: None,
         })
     }
 
@@ -656,10 +718,20 @@ impl Ldlt {
             },
         };
         let stack = MemStack::new(&mut self.mem);
+        let a = match self.permuted.as_mut() {
+            Some(p) => {
+                // The permuted pattern is exactly the image of `m`'s: every slot is written.
+                for (&t, &v) in p.map.iter().zip(&m.values) {
+                    p.matrix.values[t] = v;
+                }
+                p.matrix.faer()
+            }
+            None => m.faer(),
+        };
         self.symbolic
             .factorize_numeric_ldlt(
                 &mut self.values,
-                m.faer(),
+                a,
                 Side::Lower,
                 reg,
                 self.par,
@@ -684,12 +756,28 @@ impl Ldlt {
         let n = rhs.len();
         let lref = LdltRef::new(&self.symbolic, &self.values);
         let stack = MemStack::new(&mut self.mem);
-        lref.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
-            self.par,
-            stack,
-        );
+        match self.permuted.as_mut() {
+            Some(p) => {
+                for (w, &old) in p.work.iter_mut().zip(&p.fwd) {
+                    *w = rhs[old];
+                }
+                lref.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(&mut p.work, n, 1),
+                    self.par,
+                    stack,
+                );
+                for (w, &old) in p.work.iter().zip(&p.fwd) {
+                    rhs[old] = *w;
+                }
+            }
+            None => lref.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, 1),
+                self.par,
+                stack,
+            ),
+        }
     }
 }
 
