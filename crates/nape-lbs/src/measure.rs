@@ -210,6 +210,8 @@ pub struct ElementGrid {
     tets: Vec<([Vector3<f64>; 4], u32)>,
     cell: f64,
     grid: HashMap<(i64, i64, i64), Vec<u32>>,
+    /// Tets whose box spans more than 512 cells.
+    large: Vec<u32>,
 }
 
 const WEDGE_TETS: [[usize; 4]; 3] = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
@@ -251,6 +253,7 @@ impl ElementGrid {
             }
         }
         let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
+        let mut large = Vec::new();
         let key = |x: f64| (x / cell).floor() as i64;
         for (i, (p, _)) in tets.iter().enumerate() {
             let lo = p
@@ -259,6 +262,15 @@ impl ElementGrid {
             let hi = p
                 .iter()
                 .fold(Vector3::repeat(f64::NEG_INFINITY), |a, b| a.sup(b));
+            let span = |a: f64, b: f64| (key(b) - key(a) + 1).max(1);
+            if !(lo.iter().chain(hi.iter()).all(|x| x.is_finite())) {
+                continue;
+            }
+            if span(lo.x, hi.x) * span(lo.y, hi.y) * span(lo.z, hi.z) > 512 {
+                // a huge (distorted) element: checked for every query instead
+                large.push(i as u32);
+                continue;
+            }
             for ix in key(lo.x)..=key(hi.x) {
                 for iy in key(lo.y)..=key(hi.y) {
                     for iz in key(lo.z)..=key(hi.z) {
@@ -267,15 +279,20 @@ impl ElementGrid {
                 }
             }
         }
-        ElementGrid { tets, cell, grid }
+        ElementGrid {
+            tets,
+            cell,
+            grid,
+            large,
+        }
     }
 
     /// The FE body of an element containing `p` (barycentric coordinates ≥ −1e-9), if any.
     pub fn inside(&self, p: &[f64; 3]) -> Option<usize> {
         let q = v3(p);
         let k = |x: f64| (x / self.cell).floor() as i64;
-        let list = self.grid.get(&(k(q.x), k(q.y), k(q.z)))?;
-        for &i in list {
+        let list = self.grid.get(&(k(q.x), k(q.y), k(q.z)));
+        for &i in list.into_iter().flatten().chain(&self.large) {
             let (t, f) = &self.tets[i as usize];
             let m = Matrix3::from_columns(&[t[1] - t[0], t[2] - t[0], t[3] - t[0]]);
             let Some(inv) = m.try_inverse() else { continue };

@@ -186,3 +186,31 @@ fn stats_of_values() {
     assert_eq!((s.count, s.mean, s.min, s.max), (3, 2.0, 1.0, 3.0));
     assert_eq!(Stats::of([]).count, 0);
 }
+
+#[test]
+fn a_huge_distorted_element_is_still_found_without_filling_the_grid() {
+    let fe = FeBody {
+        name: "m".into(),
+        nodes: vec![
+            [0.0; 3],
+            [100.0, 0.0, 0.0],
+            [0.0, 100.0, 0.0],
+            [0.0, 0.0, 100.0],
+        ],
+        node_masses: vec![1.0; 4],
+        element_kinds: vec![ElementKind::Tet4],
+        connectivity: vec![0, 1, 2, 3],
+        rest_volumes: vec![1.0],
+        material: Material {
+            youngs_modulus: 1.0,
+            poisson_ratio: 0.3,
+            density: 1.0,
+            rayleigh_alpha: 0.0,
+            rayleigh_beta: 0.0,
+        },
+    };
+    let nodes = fe.nodes.clone();
+    let g = ElementGrid::new(std::slice::from_ref(&fe), &[&nodes], 0.01);
+    assert_eq!(g.inside(&[10.0, 10.0, 10.0]), Some(0));
+    assert_eq!(g.inside(&[60.0, 60.0, 60.0]), None);
+}

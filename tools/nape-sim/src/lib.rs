@@ -50,6 +50,8 @@ pub struct SimOptions {
     pub threads: usize,
     /// Show a progress bar.
     pub progress: bool,
+    /// Inverted FE elements tolerated after a step before the run is failed (0: none).
+    pub max_inverted: usize,
 }
 
 /// Why a run could not start or finish writing (runtime failures are not errors: they are
@@ -148,26 +150,51 @@ fn to_vtk(kind: ElementKind) -> nape_volume::CellKind {
     }
 }
 
+/// The element with the smallest corner scaled Jacobian now.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct WorstElement {
+    /// FE body index.
+    pub fe_body: usize,
+    /// Its name.
+    pub fe_body_name: String,
+    /// Element index within the body.
+    pub element: usize,
+    /// The smallest corner scaled Jacobian.
+    pub scaled_jacobian: f64,
+    /// Step at which it was measured.
+    pub step: usize,
+}
+
 /// The smallest corner scaled Jacobian over every element of the world's FE bodies now
-/// (nape-volume's Verdict measure, as nape-check reports it at rest); `None` without elements.
-pub fn min_scaled_jacobian(model: &Model, world: &World) -> Option<f64> {
-    let mut min: Option<f64> = None;
+/// (nape-volume's Verdict measure, as nape-check reports it at rest), with its element;
+/// `None` without elements.
+pub fn min_scaled_jacobian(model: &Model, world: &World, step: usize) -> Option<WorstElement> {
+    let mut worst: Option<WorstElement> = None;
     for (f, body) in model.fe_bodies.iter().enumerate() {
         let x = world.fe_nodes(f);
         let mut at = 0;
-        for &kind in &body.element_kinds {
+        for (e, &kind) in body.element_kinds.iter().enumerate() {
             let n = kind.nodes();
             let p: Vec<nape_volume::Point> = body.connectivity[at..at + n]
                 .iter()
                 .map(|&i| nalgebra::Point3::from(x[i as usize]))
                 .collect();
             at += n;
-            for s in nape_volume::quality::corner_scaled_jacobians(to_vtk(kind), &p) {
-                min = Some(min.map_or(s, |m: f64| m.min(s)));
+            let m = nape_volume::quality::corner_scaled_jacobians(to_vtk(kind), &p)
+                .into_iter()
+                .fold(f64::INFINITY, f64::min);
+            if worst.as_ref().is_none_or(|w| m < w.scaled_jacobian) {
+                worst = Some(WorstElement {
+                    fe_body: f,
+                    fe_body_name: body.name.clone(),
+                    element: e,
+                    scaled_jacobian: m,
+                    step,
+                });
             }
         }
     }
-    min
+    worst
 }
 
 /// The channels of the MCAP file.
@@ -614,8 +641,9 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
         let last = step == steps || !summary.failures.is_empty();
         let mcap_now = step.is_multiple_of(opts.mcap_every) || last;
         let vtu_now = step.is_multiple_of(opts.vtu_every) || last;
-        let msj = min_scaled_jacobian(&model, &world);
-        summary.observe_jacobian(msj);
+        let worst = min_scaled_jacobian(&model, &world, step);
+        let msj = worst.as_ref().map(|w| w.scaled_jacobian);
+        summary.observe_jacobian(worst);
         if mcap_now || vtu_now {
             world.skin_positions(&mut skin);
             fe_positions(&model, &world, &mut fe);
@@ -662,7 +690,7 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
                 joint_error = r.joint_error;
                 inverted = r.inverted_elements;
                 summary.observe_step(&r);
-                if r.inverted_elements > 0 {
+                if r.inverted_elements > opts.max_inverted {
                     summary.fail(
                         step,
                         r.time,

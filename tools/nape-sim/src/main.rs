@@ -52,6 +52,9 @@ struct Args {
     /// Threads for the factorization.
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Inverted FE elements tolerated after a step before the run counts as failed.
+    #[arg(long, default_value_t = 0)]
+    max_inverted: usize,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         lbs: !a.no_lbs,
         threads: a.threads,
         progress: !a.quiet,
+        max_inverted: a.max_inverted,
     };
     match run(&opts) {
         Ok(s) if s.failures.is_empty() => {

@@ -56,6 +56,10 @@ pub struct Summary {
     pub failures: Vec<Failure>,
     /// Smallest corner scaled Jacobian of any FE element at any step (rest included).
     pub min_scaled_jacobian: Option<f64>,
+    /// Where and when the smallest scaled Jacobian occurred.
+    pub worst_element: Option<crate::WorstElement>,
+    /// The same at rest (step 0): the meshes' own quality, what nape-check reports.
+    pub rest_min_scaled_jacobian: Option<f64>,
     /// Largest total energy (kinetic + potential) reported after a step, J.
     pub max_energy_j: f64,
     /// Energy-growth flags of the runtime (at most 20 listed; `warning_count` counts all).
@@ -102,6 +106,8 @@ pub struct Summary {
     pub counts: Counts,
     /// The LBS comparison's headline figures (lbs.json has all).
     pub lbs: Option<serde_json::Value>,
+    #[serde(skip)]
+    steps_observed: usize,
 }
 
 impl Summary {
@@ -123,6 +129,8 @@ impl Summary {
             warnings: Vec::new(),
             warning_count: 0,
             min_scaled_jacobian: None,
+            rest_min_scaled_jacobian: None,
+            worst_element: None,
             max_energy_j: world.energy().total(),
             tool: "nape-sim".into(),
             tool_version: env!("CARGO_PKG_VERSION").into(),
@@ -157,13 +165,24 @@ impl Summary {
                 dofs: world.dofs(),
             },
             lbs: None,
+            steps_observed: 0,
         }
     }
 
     /// Takes a scaled Jacobian minimum into account.
-    pub fn observe_jacobian(&mut self, m: Option<f64>) {
-        if let Some(m) = m {
-            self.min_scaled_jacobian = Some(self.min_scaled_jacobian.map_or(m, |x| x.min(m)));
+    pub fn observe_jacobian(&mut self, worst: Option<crate::WorstElement>) {
+        let m = worst.as_ref().map(|w| w.scaled_jacobian);
+        if self.steps_observed == 0 {
+            self.rest_min_scaled_jacobian = m;
+        }
+        self.steps_observed += 1;
+        if let Some(w) = worst
+            && self
+                .min_scaled_jacobian
+                .is_none_or(|x| w.scaled_jacobian < x)
+        {
+            self.min_scaled_jacobian = Some(w.scaled_jacobian);
+            self.worst_element = Some(w);
         }
     }
 

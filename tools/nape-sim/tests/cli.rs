@@ -76,6 +76,8 @@ fn a_run_writes_every_output_with_the_contract_fields() {
         .as_f64()
         .expect("min_scaled_jacobian");
     assert!(msj > 0.0 && msj <= 1.0, "{msj}");
+    let rest = sm["rest_min_scaled_jacobian"].as_f64().expect("rest");
+    assert!(msj <= rest, "the run's minimum includes the rest state");
     assert!(
         sm["max_energy_j"]
             .as_f64()
