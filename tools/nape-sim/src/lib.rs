@@ -636,11 +636,14 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
     let mut joint_error = 0.0;
     let mut inverted = 0;
     let mut step = 0usize;
+    // the last step written to each recording: a failed step leaves the state of the step
+    // before it, which must not be recorded twice
+    let (mut mcap_done, mut vtu_done): (Option<usize>, Option<usize>) = (None, None);
     loop {
         // record the state after `step` steps
         let last = step == steps || !summary.failures.is_empty();
-        let mcap_now = step.is_multiple_of(opts.mcap_every) || last;
-        let vtu_now = step.is_multiple_of(opts.vtu_every) || last;
+        let mcap_now = (step.is_multiple_of(opts.mcap_every) || last) && mcap_done != Some(step);
+        let vtu_now = (step.is_multiple_of(opts.vtu_every) || last) && vtu_done != Some(step);
         let worst = min_scaled_jacobian(&model, &world, step);
         let msj = worst.as_ref().map(|w| w.scaled_jacobian);
         summary.observe_jacobian(worst);
@@ -673,9 +676,11 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
                     joint_error,
                     inverted,
                 )?;
+                mcap_done = Some(step);
             }
             if vtu_now {
                 rec.vtu_frame(&model, &world, step, &skin, lbs_now, &fe)?;
+                vtu_done = Some(step);
             }
         }
         if last {

@@ -248,3 +248,49 @@ fn a_scene_file_is_compiled_against_the_model() {
     assert!(sm["max_skin_displacement_m"].as_f64().expect("disp") > 1e-4);
     assert!(sm["lbs"].is_null());
 }
+
+#[test]
+fn a_runtime_error_names_the_failed_step_and_records_the_last_state_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = sample(dir.path());
+    let out = dir.path().join("run");
+    // inversions tolerated: the huge step blows up (speed limit) on the first step
+    let o = run(&[
+        s(&model),
+        "--out",
+        s(&out),
+        "--dt",
+        "50",
+        "--integrator",
+        "newmark",
+        "--duration",
+        "600",
+        "--max-inverted",
+        "100000",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let sm = summary(&out);
+    assert_eq!(sm["steps"], 0);
+    let f = &sm["failures"][0];
+    assert_eq!(
+        f["step"], 1,
+        "the step that failed, not counted as completed"
+    );
+    assert_eq!(f["time"], 50.0);
+    assert!(
+        f["cause"].as_str().expect("cause").contains("unstable"),
+        "{f}"
+    );
+    let msgs = mcap_messages(&out.join("trajectory.mcap"));
+    assert_eq!(
+        msgs.iter().filter(|m| m.0 == "/tf").count(),
+        1,
+        "the rest state, once"
+    );
+    assert_eq!(sm["vtu_frames"], 1);
+}
