@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """Headless renders of nape-sim VTU frames (numpy z-buffer rasteriser, PNG by zlib).
 
-    render_frames.py OUT.png FRAME.vtu [FRAME.vtu ...] [--view side|front] [--parts 0,1,2]
+    render_frames.py OUT.png FRAME.vtu [FRAME.vtu ...] [--view side|front]
 
-One panel per frame and per part group: physics skin (part 0) with the bones (2) and FE
-muscles (1) beneath it rendered in a second row, and the LBS skin (part 3) in a third row
-when the frames carry it. Orthographic view: `side` looks along -x (y to the right, z up),
-`front` along +y. Flat Lambert shading, one light from the viewer.
+One column per frame; rows: the physics skin (part 0), the bones (2) with the FE muscles'
+boundary (1), and the LBS skin (3) when the frames carry it. All panels share the box of
+the first frame's bones. Orthographic view: `side` looks along -x (y to the right, z up),
+`front` along +y. Flat Lambert shading, one light from the viewer. Needs numpy and meshio
+(the .venv of tests/python has both).
 """
 
 import struct
