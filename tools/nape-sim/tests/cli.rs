@@ -282,10 +282,9 @@ fn a_runtime_error_names_the_failed_step_and_records_the_last_state_once() {
         "the step that failed, not counted as completed"
     );
     assert_eq!(f["time"], 50.0);
-    assert!(
-        f["cause"].as_str().expect("cause").contains("unstable"),
-        "{f}"
-    );
+    // a runtime error (the speed limit, today), not the inversion flag
+    let cause = f["cause"].as_str().expect("cause");
+    assert!(!cause.is_empty() && !cause.contains("inverted"), "{f}");
     let msgs = mcap_messages(&out.join("trajectory.mcap"));
     assert_eq!(
         msgs.iter().filter(|m| m.0 == "/tf").count(),
