@@ -129,6 +129,27 @@ fn scene_bakes_are_smaller_than_the_full_model_and_report_what_went() {
     let (full, full_report) = bake_one(None);
     check(&full);
     assert!(full_report["prune"].is_null());
+    // The extruded muscles come in pieces; the ones no soft constraint holds are left out and
+    // the skin over them re-bound (nape-check's fe_piece_held passes above).
+    let assembly = &full_report["assembly"];
+    for piece in assembly["dropped_pieces"].as_array().unwrap() {
+        assert!(
+            piece["reason"]
+                .as_str()
+                .unwrap()
+                .contains("no soft constraint"),
+            "{piece}"
+        );
+    }
+    for fe in assembly["fe_bodies"].as_array().unwrap() {
+        let pieces = fe["components"].as_array().unwrap();
+        assert!(
+            pieces
+                .iter()
+                .any(|c| c["constrained_nodes"].as_u64().unwrap() > 0),
+            "{fe}"
+        );
+    }
     let size = |p: &Path| std::fs::metadata(p).unwrap().len();
     for scene in ["flexion.toml", "jaw-open.toml"] {
         let (model, report) = bake_one(Some(scene));

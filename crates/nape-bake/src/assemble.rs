@@ -13,6 +13,9 @@
 //!   area to the simulated vertices; static vertices carry no mass;
 //! - epidermal springs are the skin mesh edges with at least one simulated end (an edge
 //!   between two static vertices can never stretch);
+//! - an FE body's connected pieces that no soft constraint holds are left out (they would
+//!   fall freely); skin vertices bound to them are re-bound to the nearest node of the rest of
+//!   the muscle;
 //! - a rest length below [`MIN_REST_LENGTH`] (a node or vertex lying on its anchor) is raised
 //!   to it, and counted.
 
@@ -51,6 +54,32 @@ pub struct AssemblyReport {
     pub skin_mass_kg: f64,
     /// Per FE body: elements by kind, nodes, volume (cm³) and mass (kg).
     pub fe_bodies: Vec<FeSummary>,
+    /// Pieces of FE bodies left out, per body, and why.
+    pub dropped_pieces: Vec<DroppedPieces>,
+    /// Skin vertices bound to a left-out piece, re-bound to the nearest node of the rest of
+    /// their muscle.
+    pub skin_rebound_to_nodes: usize,
+}
+
+/// Pieces of one FE body the bake left out.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DroppedPieces {
+    /// The FE body.
+    pub fe_body: String,
+    /// Pieces.
+    pub pieces: usize,
+    /// Their elements.
+    pub elements: usize,
+    /// Their nodes.
+    pub nodes: usize,
+    /// Why.
+    pub reason: String,
+}
+
+/// Old-to-new node and element numbers of an FE body (`u32::MAX`: left out).
+struct FeMaps {
+    node: Vec<u32>,
+    element: Vec<u32>,
 }
 
 /// One FE body in the report.
@@ -70,6 +99,47 @@ pub struct FeSummary {
     pub volume_cm3: f64,
     /// Mass, kg.
     pub mass_kg: f64,
+    /// Its connected pieces (elements sharing nodes), largest first: elements and the
+    /// constrained nodes in each.
+    pub components: Vec<Component>,
+}
+
+/// A connected piece of an FE body.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+pub struct Component {
+    /// Elements.
+    pub elements: usize,
+    /// Nodes tied to a bone by a soft constraint.
+    pub constrained_nodes: usize,
+}
+
+/// The connected pieces of a mesh: per element, the index of its piece (pieces numbered by
+/// first element).
+pub fn element_components(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
+    let mut parent: Vec<usize> = (0..node_count).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    for e in elements {
+        let r = find(&mut parent, e[0] as usize);
+        for &n in &e[1..] {
+            let q = find(&mut parent, n as usize);
+            parent[q] = r;
+        }
+    }
+    let mut label = std::collections::HashMap::new();
+    elements
+        .iter()
+        .map(|e| {
+            let root = find(&mut parent, e[0] as usize);
+            let next = label.len();
+            *label.entry(root).or_insert(next)
+        })
+        .collect()
 }
 
 /// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
@@ -264,31 +334,115 @@ pub fn assemble(
         );
     }
 
-    // FE bodies.
+    // FE bodies: their connected pieces (elements sharing nodes); a piece that no soft
+    // constraint holds would fall freely, so it is left out (`dropped_pieces`), its nodes and
+    // elements renumbered away.
     let mut fe_bodies = Vec::with_capacity(art.volumes.len());
+    let mut fe_maps = Vec::with_capacity(art.volumes.len());
     for v in &art.volumes {
+        let cells: Vec<&[u32]> = v
+            .mesh
+            .cells
+            .iter()
+            .map(|c| &c.nodes[..c.kind.node_count()])
+            .collect();
+        let piece = element_components(v.mesh.nodes.len(), &cells);
+        let pieces = piece.iter().max().map_or(0, |m| m + 1);
+        let mut node_piece = vec![usize::MAX; v.mesh.nodes.len()];
+        for (c, cell) in cells.iter().enumerate() {
+            for &n in *cell {
+                node_piece[n as usize] = piece[c];
+            }
+        }
+        let mut components = vec![
+            Component {
+                elements: 0,
+                constrained_nodes: 0
+            };
+            pieces
+        ];
+        for &p in &piece {
+            components[p].elements += 1;
+        }
+        for c in art
+            .constraints
+            .constraints
+            .iter()
+            .filter(|c| c.muscle == v.name)
+        {
+            if let Some(&p) = node_piece
+                .get(c.node as usize)
+                .filter(|&&p| p != usize::MAX)
+            {
+                components[p].constrained_nodes += 1;
+            }
+        }
+        let held: Vec<bool> = components.iter().map(|c| c.constrained_nodes > 0).collect();
+        if !held.iter().any(|&h| h) {
+            return Err(BakeError::Stale {
+                path: art.dir.join("bind/constraints.json"),
+                message: format!("no soft constraint holds any part of {}", v.name),
+            });
+        }
+        let mut node_map = vec![u32::MAX; v.mesh.nodes.len()];
+        let mut kept_nodes = Vec::new();
+        let mut element_map = vec![u32::MAX; cells.len()];
+        let mut kept_cells = Vec::new();
+        for (c, cell) in cells.iter().enumerate() {
+            if !held[piece[c]] {
+                continue;
+            }
+            element_map[c] = kept_cells.len() as u32;
+            kept_cells.push(c);
+            for &n in *cell {
+                if node_map[n as usize] == u32::MAX {
+                    node_map[n as usize] = kept_nodes.len() as u32;
+                    kept_nodes.push(n as usize);
+                }
+            }
+        }
+        let dropped: Vec<&Component> = components
+            .iter()
+            .zip(&held)
+            .filter(|(_, h)| !**h)
+            .map(|(c, _)| c)
+            .collect();
+        if !dropped.is_empty() {
+            report.dropped_pieces.push(DroppedPieces {
+                fe_body: v.name.clone(),
+                pieces: dropped.len(),
+                elements: dropped.iter().map(|c| c.elements).sum(),
+                nodes: v.mesh.nodes.len() - kept_nodes.len(),
+                reason: "held by no soft constraint: it would fall freely".into(),
+            });
+        }
+
         let material = params.material_of(&v.name);
         let rt_material = nape_runtime::fem::Material {
             youngs_modulus: material.youngs_modulus,
             poisson_ratio: material.poisson_ratio,
             density: material.density,
         };
-        let mut masses = vec![0.0; v.mesh.nodes.len()];
-        let mut kinds = Vec::with_capacity(v.mesh.cells.len());
+        let mut masses = vec![0.0; kept_nodes.len()];
+        let mut kinds = Vec::with_capacity(kept_cells.len());
         let mut connectivity = Vec::new();
-        let mut volumes = Vec::with_capacity(v.mesh.cells.len());
+        let mut volumes = Vec::with_capacity(kept_cells.len());
+        components.sort_by(|a, b| b.cmp(a));
         let mut summary = FeSummary {
             name: v.name.clone(),
-            nodes: v.mesh.nodes.len(),
+            nodes: kept_nodes.len(),
             tets: 0,
             wedges: 0,
             hexes: 0,
             volume_cm3: 0.0,
             mass_kg: 0.0,
+            components,
         };
-        for (c, cell) in v.mesh.cells.iter().enumerate() {
-            let nodes = &cell.nodes[..cell.kind.node_count()];
-            let rest: Vec<Point3<f64>> = nodes.iter().map(|&n| v.mesh.nodes[n as usize]).collect();
+        for &c in &kept_cells {
+            let cell = &v.mesh.cells[c];
+            let nodes: Vec<u32> = cells[c].iter().map(|&n| node_map[n as usize]).collect();
+            let rest: Vec<Point3<f64>> =
+                cells[c].iter().map(|&n| v.mesh.nodes[n as usize]).collect();
             let e = nape_runtime::fem::Element::new(runtime_kind(cell.kind), &rest, &rt_material)
                 .map_err(|e| BakeError::input(&v.file, format!("cell {c}: {e}")))?;
             for (&n, m) in nodes.iter().zip(e.lumped_masses()) {
@@ -300,27 +454,32 @@ pub fn assemble(
                 CellKind::Hex8 => summary.hexes += 1,
             }
             kinds.push(element_kind(cell.kind));
-            connectivity.extend_from_slice(nodes);
+            connectivity.extend_from_slice(&nodes);
             volumes.push(e.volume());
-        }
-        if let Some(n) = masses.iter().position(|&m| m.is_nan() || m <= 0.0) {
-            return Err(BakeError::input(
-                &v.file,
-                format!("node {n} belongs to no element (zero mass)"),
-            ));
         }
         summary.volume_cm3 = volumes.iter().sum::<f64>() * 1e6;
         summary.mass_kg = masses.iter().sum();
         report.fe_mass_kg += summary.mass_kg;
         report.fe_bodies.push(summary);
+        let nodes: Vec<[f64; 3]> = kept_nodes
+            .iter()
+            .map(|&n| {
+                let p = v.mesh.nodes[n];
+                [p.x, p.y, p.z]
+            })
+            .collect();
         fe_bodies.push(FeBody {
             name: v.name.clone(),
-            nodes: v.mesh.nodes.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            nodes,
             node_masses: masses,
             element_kinds: kinds,
             connectivity,
             rest_volumes: volumes,
             material,
+        });
+        fe_maps.push(FeMaps {
+            node: node_map,
+            element: element_map,
         });
     }
     let fe_of = |name: &str| -> u32 { art.volume_index(name).map_or(u32::MAX, |i| i as u32) };
@@ -331,9 +490,10 @@ pub fn assemble(
         .stiffness
         .unwrap_or(art.constraints.stiffness_n_per_m);
     for c in &art.constraints.constraints {
+        let f = fe_of(&c.muscle);
         let node = anchors.add(Anchor::FeNode {
-            fe_body: fe_of(&c.muscle),
-            node: c.node,
+            fe_body: f,
+            node: fe_maps[f as usize].node[c.node as usize],
         });
         let bone = anchors.add(Anchor::Rigid {
             body: body_of(&c.bone)?,
@@ -399,6 +559,7 @@ pub fn assemble(
     }
     let k_connecting = params.connecting.stiffness.unwrap_or(0.5e3);
     let mut bindings = Vec::with_capacity(vertices.len());
+    let mut rebound = BTreeMap::new();
     for v in &art.skin.vertices {
         let body_anchor = match v.kind {
             BindKind::Static | BindKind::Rigid => Anchor::Rigid {
@@ -420,10 +581,30 @@ pub fn assemble(
                 }
                 let mut weights = [0.0; MAX_ELEMENT_NODES];
                 weights[..w.len()].copy_from_slice(w);
-                Anchor::FeElement {
-                    fe_body: fe_of(&v.body),
-                    element: v.element.unwrap_or(u32::MAX),
-                    weights,
+                let f = fe_of(&v.body);
+                let maps = &fe_maps[f as usize];
+                let element = maps.element[v.element.unwrap_or(0) as usize];
+                if element != u32::MAX {
+                    Anchor::FeElement {
+                        fe_body: f,
+                        element,
+                        weights,
+                    }
+                } else {
+                    // Its piece was left out: the nearest node of the rest of the muscle
+                    // carries it.
+                    let nodes = &fe_bodies[f as usize].nodes;
+                    let x = vertices[v.vertex as usize];
+                    let near = (0..nodes.len())
+                        .min_by(|&a, &b| {
+                            distance(&nodes[a], &x).total_cmp(&distance(&nodes[b], &x))
+                        })
+                        .unwrap_or(0);
+                    rebound.insert(v.vertex, distance(&nodes[near], &x));
+                    Anchor::FeNode {
+                        fe_body: f,
+                        node: near as u32,
+                    }
                 }
             }
         };
@@ -442,12 +623,13 @@ pub fn assemble(
                 [vertex, anchor],
                 k_connecting,
                 params.connecting.damping,
-                v.distance_m,
+                rebound.get(&v.vertex).copied().unwrap_or(v.distance_m),
             ));
         }
         bindings.push(SkinBinding { kind, anchor });
     }
     skin_springs.sort_unstable();
+    report.skin_rebound_to_nodes = rebound.len();
 
     let model = Model {
         provenance,

@@ -308,6 +308,11 @@ pub fn sample_model() -> Model {
             element: 0,
             weights: [0.125; 8],
         },
+        // 11: the wedge's first node (a crossed strand holds the wedge)
+        Anchor::FeNode {
+            fe_body: 0,
+            node: 8,
+        },
     ];
     let mut springs = Springs::default();
     for [a, b] in [[0u32, 1], [0, 2], [1, 3], [2, 3], [0, 3]] {
@@ -321,8 +326,10 @@ pub fn sample_model() -> Model {
     springs.push(SpringKind::Connecting, [1, 10], 0.5e3, 0.1, 0.05);
     springs.push(SpringKind::Connecting, [2, 4], 0.5e3, 0.1, 0.05);
     springs.push(SpringKind::Constraint, [6, 4], 2.0e3, 0.0, 0.004);
-    springs.push(SpringKind::Crossed, [4, 9], 6.0e3, 0.1, 0.2);
-    springs.push(SpringKind::Crossed, [7, 4], 6.0e3, 0.1, 0.13);
+    // Crossed strands hold the FE body's other two pieces (each piece must be held): the tet
+    // to the mandible, the wedge to the base.
+    springs.push(SpringKind::Crossed, [5, 9], 6.0e3, 0.1, 0.2);
+    springs.push(SpringKind::Crossed, [11, 4], 6.0e3, 0.1, 0.13);
     anchors.shrink_to_fit();
     let skin = Skin {
         vertex_masses: vec![0.001, 0.001, 0.001, 0.0],

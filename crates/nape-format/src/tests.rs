@@ -175,7 +175,7 @@ fn out_of_range_indices_are_rejected() {
         FormatError::IndexOutOfRange { field, index, len } => {
             assert_eq!(field, "springs.anchors[0][1]");
             assert_eq!(index, 999);
-            assert_eq!(len, 11);
+            assert_eq!(len, 12);
         }
         other => panic!("{other}"),
     }

@@ -205,6 +205,7 @@ pub(crate) fn run(m: &Model, o: &CheckOptions, digest: Option<&DigestStatus>) ->
     let fe_bodies = elements(&mut c, m);
     anchors(&mut c, m);
     skin(&mut c, m);
+    fe_pieces(&mut c, m);
     scene(&mut c, m);
     // The safety net: a model whose named invariants all hold must also pass the format's
     // own validation, so that a file nape-check passes always reads.
@@ -1393,6 +1394,113 @@ fn anchors(c: &mut Ctx, m: &Model) {
 
 // ---------------------------------------------------------------------------------------
 // Skin
+
+/// Every connected piece of every FE body holds a node that a constraint spring, a crossed
+/// spring or an actuator pulls on. Out-of-range indices are skipped (`index_range` names them).
+fn fe_pieces(c: &mut Ctx, m: &Model) {
+    let mut held: Vec<Vec<bool>> = m
+        .fe_bodies
+        .iter()
+        .map(|f| vec![false; f.nodes.len()])
+        .collect();
+    let mut hold = |a: u32| match m.anchors.get(a as usize) {
+        Some(Anchor::FeNode { fe_body, node }) => {
+            if let Some(h) = held
+                .get_mut(*fe_body as usize)
+                .and_then(|h| h.get_mut(*node as usize))
+            {
+                *h = true;
+            }
+        }
+        Some(Anchor::FeElement {
+            fe_body,
+            element,
+            weights,
+        }) => {
+            let Some(fe) = m.fe_bodies.get(*fe_body as usize) else {
+                return;
+            };
+            let offsets = fe.connectivity_offsets();
+            let (Some(&lo), Some(&hi)) = (
+                offsets.get(*element as usize),
+                offsets.get(*element as usize + 1),
+            ) else {
+                return;
+            };
+            for (k, &n) in fe
+                .connectivity
+                .get(lo..hi)
+                .unwrap_or_default()
+                .iter()
+                .enumerate()
+            {
+                if weights.get(k).is_some_and(|w| *w != 0.0)
+                    && let Some(h) = held[*fe_body as usize].get_mut(n as usize)
+                {
+                    *h = true;
+                }
+            }
+        }
+        _ => {}
+    };
+    for (k, ends) in m.springs.kind.iter().zip(&m.springs.anchors) {
+        if matches!(k, SpringKind::Constraint | SpringKind::Crossed) {
+            ends.iter().for_each(|&a| hold(a));
+        }
+    }
+    for a in &m.actuators {
+        a.anchors.iter().for_each(|&x| hold(x));
+    }
+    for (f, fe) in m.fe_bodies.iter().enumerate() {
+        let n = fe.nodes.len();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(parent: &mut [usize], mut x: usize) -> usize {
+            while parent[x] != x {
+                parent[x] = parent[parent[x]];
+                x = parent[x];
+            }
+            x
+        }
+        let offsets = fe.connectivity_offsets();
+        let elements: Vec<&[u32]> = offsets
+            .windows(2)
+            .filter_map(|w| fe.connectivity.get(w[0]..w[1]))
+            .filter(|e| !e.is_empty() && e.iter().all(|&i| (i as usize) < n))
+            .collect();
+        for e in &elements {
+            let r = find(&mut parent, e[0] as usize);
+            for &i in &e[1..] {
+                let q = find(&mut parent, i as usize);
+                parent[q] = r;
+            }
+        }
+        let mut root_held = vec![false; n];
+        for (i, &h) in held[f].iter().enumerate() {
+            if h {
+                let r = find(&mut parent, i);
+                root_held[r] = true;
+            }
+        }
+        let mut pieces: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
+        for (e, el) in elements.iter().enumerate() {
+            let r = find(&mut parent, el[0] as usize);
+            pieces.entry(r).or_insert((0, e)).0 += 1;
+        }
+        for (root, (count, first)) in pieces {
+            c.test(
+                Invariant::FePieceHeld,
+                root_held[root],
+                || fe_item(m, f),
+                || {
+                    format!(
+                        "a piece of {count} element(s) (from element {first}) is held by no \
+                         constraint, crossed spring or actuator: it would fall freely"
+                    )
+                },
+            );
+        }
+    }
+}
 
 fn skin(c: &mut Ctx, m: &Model) {
     let skin = &m.skin;

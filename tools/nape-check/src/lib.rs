@@ -101,6 +101,10 @@ pub enum Invariant {
     SkinConnectingSpring,
     /// Skin spring indices strictly increase.
     SkinSpringOrder,
+    /// Every connected piece of an FE body (elements sharing nodes) is held: one of its nodes
+    /// carries an anchor of a constraint spring, a crossed spring or an actuator. A piece
+    /// that nothing holds falls freely.
+    FePieceHeld,
     /// Scene: ordered region of interest, tracks in increasing order with at least one key,
     /// strictly increasing key times, revolute values in column 0, activations in [0, 1].
     Scene,
@@ -111,7 +115,7 @@ pub enum Invariant {
 
 impl Invariant {
     /// Every invariant, in report order.
-    pub const ALL: [Invariant; 33] = [
+    pub const ALL: [Invariant; 34] = [
         Invariant::Digest,
         Invariant::Finite,
         Invariant::IndexRange,
@@ -143,6 +147,7 @@ impl Invariant {
         Invariant::SkinBinding,
         Invariant::SkinConnectingSpring,
         Invariant::SkinSpringOrder,
+        Invariant::FePieceHeld,
         Invariant::Scene,
         Invariant::FormatRule,
     ];
@@ -181,6 +186,7 @@ impl Invariant {
             Invariant::SkinBinding => "skin_binding",
             Invariant::SkinConnectingSpring => "skin_connecting_spring",
             Invariant::SkinSpringOrder => "skin_spring_order",
+            Invariant::FePieceHeld => "fe_piece_held",
             Invariant::Scene => "scene",
             Invariant::FormatRule => "format_rule",
         }

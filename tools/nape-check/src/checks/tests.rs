@@ -122,7 +122,7 @@ fn indices_out_of_range_are_named_and_never_panic() {
     m.fe_bodies[0].connectivity[17] = 18;
     m.skin.triangles[1][2] = 4;
     m.skin.springs[7] = 11;
-    m.skin.bindings[0].anchor = 11;
+    m.skin.bindings[0].anchor = 12;
     if let Anchor::FeElement { element, .. } = &mut m.anchors[5] {
         *element = 3;
     }
@@ -143,11 +143,11 @@ fn indices_out_of_range_are_named_and_never_panic() {
         .collect();
     for want in [
         "joint 1 \"skull-mandible\": child = 7 is out of range (must be below 3)",
-        "spring 0 (epidermal): anchor 1 = 99 is out of range (must be below 11)",
+        "spring 0 (epidermal): anchor 1 = 99 is out of range (must be below 12)",
         "fe_body 0 \"sternohyoid\": connectivity entry 17 = 18",
         "skin: triangle 1 corner 2 = 4",
         "skin: spring entry 7 = 11",
-        "skin vertex 0: binding anchor = 11",
+        "skin vertex 0: binding anchor = 12",
         "anchor 5 (fe_element): element = 3 is out of range (must be below 3)",
         "scene joint track 0: joint = 2",
         "scene activation track 0: actuator = 1",
@@ -414,10 +414,21 @@ fn materials() {
     );
 }
 
-/// A model with one FE body: a single element of `kind` at `nodes`, its rest volume given.
+/// A model with one FE body: a single element of `kind` at `nodes`, its rest volume given,
+/// held at its first node by a crossed strand to the world.
 fn one_element(kind: ElementKind, nodes: Vec<[f64; 3]>, rest_volume: f64) -> Model {
     let n = nodes.len();
+    let mut springs = nape_format::Springs::default();
+    springs.push(SpringKind::Crossed, [0, 1], 1.0, 0.0, 1e-3);
     Model {
+        anchors: vec![
+            Anchor::FeNode {
+                fe_body: 0,
+                node: 0,
+            },
+            Anchor::World { point: nodes[0] },
+        ],
+        springs,
         fe_bodies: vec![FeBody {
             name: "muscle".into(),
             node_masses: vec![1e-3; n],
@@ -809,5 +820,57 @@ fn a_bilateral_joint_has_its_articulations_on_both_sides() {
         text.contains("not the midpoint of two articulations")
             && text.contains("0.0000 mm (+ side)"),
         "{text}"
+    );
+}
+
+#[test]
+fn an_fe_piece_that_nothing_holds_is_named() {
+    // A second, detached tetrahedron in the sample's FE body: nothing pulls on it.
+    let mut m = sample_model();
+    let fe = &mut m.fe_bodies[0];
+    let base = fe.nodes.len() as u32;
+    let origin = fe.nodes[0];
+    for d in [
+        [0.0, 0.0, 0.0],
+        [0.01, 0.0, 0.0],
+        [0.0, 0.01, 0.0],
+        [0.0, 0.0, 0.01],
+    ] {
+        fe.nodes
+            .push([origin[0] + 0.1 + d[0], origin[1] + d[1], origin[2] + d[2]]);
+        fe.node_masses.push(1e-4);
+    }
+    fe.element_kinds.push(ElementKind::Tet4);
+    fe.connectivity.extend([base, base + 1, base + 2, base + 3]);
+    fe.rest_volumes.push(0.01f64.powi(3) / 6.0);
+    let text = only(&m, &[Invariant::FePieceHeld]);
+    assert!(
+        text.contains("1 element(s)") && text.contains("fall freely"),
+        "{text}"
+    );
+    // Held by a constraint spring to the base, it passes.
+    let node = m.anchors.len() as u32;
+    m.anchors.push(Anchor::FeNode {
+        fe_body: 0,
+        node: base,
+    });
+    let bone_end = m.anchors.len() as u32;
+    let p = m.fe_bodies[0].nodes[base as usize];
+    let base_pose = m.bodies[0].rest_pose;
+    m.anchors.push(Anchor::Rigid {
+        body: 0,
+        point: [
+            p[0] - base_pose.translation[0],
+            p[1] - base_pose.translation[1],
+            p[2] - base_pose.translation[2],
+        ],
+    });
+    m.springs
+        .push(SpringKind::Crossed, [node, bone_end], 100.0, 0.0, 0.01);
+    let r = run(&m);
+    assert!(
+        !violated(&r).contains(&Invariant::FePieceHeld),
+        "{}",
+        r.human()
     );
 }
