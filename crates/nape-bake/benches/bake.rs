@@ -64,6 +64,18 @@ fn bench(c: &mut Criterion) {
     group.bench_function("bytes", |b| {
         b.iter(|| black_box(nape_format::read(black_box(&bytes)).unwrap_or_else(|e| panic!("{e}"))))
     });
+    group.bench_function("bytes-trusted", |b| {
+        // A runtime loading its own bake may skip the SHA-256 of the content.
+        let options = nape_format::ReadOptions {
+            verify_digest: false,
+        };
+        b.iter(|| {
+            black_box(
+                nape_format::read_with(black_box(&bytes), options)
+                    .unwrap_or_else(|e| panic!("{e}")),
+            )
+        })
+    });
     group.bench_function("file", |b| {
         b.iter(|| black_box(nape_format::read_file(file.path()).unwrap_or_else(|e| panic!("{e}"))))
     });
