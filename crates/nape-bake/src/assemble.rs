@@ -16,6 +16,8 @@
 //! - an FE body's connected pieces that no soft constraint holds are left out (they would
 //!   fall freely); skin vertices bound to them are re-bound to the nearest node of the rest of
 //!   the muscle;
+//! - each rigid body's stored surface is its cleaned surface simplified to `surface_error`
+//!   (0.1 mm by default), unless that would open it;
 //! - a rest length below [`MIN_REST_LENGTH`] (a node or vertex lying on its anchor) is raised
 //!   to it, and counted.
 
@@ -59,6 +61,33 @@ pub struct AssemblyReport {
     /// Skin vertices bound to a left-out piece, re-bound to the nearest node of the rest of
     /// their muscle.
     pub skin_rebound_to_nodes: usize,
+    /// Per rigid body: its name, and the triangles of its cleaned and of its stored surface.
+    pub surface_triangles: Vec<(String, usize, usize)>,
+}
+
+/// The surface stored for a rigid body: the cleaned surface simplified to `max_error` metres
+/// (vertices stay where they are), or the cleaned surface itself when `max_error` is 0 or the
+/// simplified one would not be closed.
+fn stored_surface(clean: &nape_mesh::SurfaceMesh, max_error: f64) -> nape_mesh::SurfaceMesh {
+    if max_error <= 0.0 {
+        return clean.clone();
+    }
+    let mut mesh = clean.clone();
+    let report = nape_mesh::clean::decimate(
+        &mut mesh,
+        &nape_mesh::clean::DecimateTarget {
+            max_faces: None,
+            max_error_m: Some(max_error),
+        },
+    );
+    // A merged body (the skull's cranium and face, the base's eight bones) can come out with
+    // edges where its touching parts meet shared by four triangles: still closed, so inside
+    // and outside stay defined, which is what the checks and renderers need.
+    if !report.closed {
+        return clean.clone();
+    }
+    mesh.remove_unused_vertices();
+    mesh
 }
 
 /// Pieces of one FE body the bake left out.
@@ -206,6 +235,12 @@ pub fn assemble(
         })?;
         let o = rb.origin;
         let i = &rb.inertia;
+        let surface = stored_surface(&ab.surface, params.surface_error);
+        report.surface_triangles.push((
+            rb.name.clone(),
+            ab.surface.triangles().count(),
+            surface.triangles().count(),
+        ));
         bodies.push(Body {
             name: rb.name.clone(),
             role: rb.role.clone(),
@@ -221,13 +256,12 @@ pub fn assemble(
                 translation: o,
                 rotation: [1.0, 0.0, 0.0, 0.0],
             },
-            surface_vertices: ab
-                .surface
+            surface_vertices: surface
                 .positions
                 .iter()
                 .map(|p| [p.x - o[0], p.y - o[1], p.z - o[2]])
                 .collect(),
-            surface_triangles: ab.surface.triangles().map(|(t, _)| t).collect(),
+            surface_triangles: surface.triangles().map(|(t, _)| t).collect(),
         });
         report.rigid_mass_kg += rb.mass;
     }

@@ -38,6 +38,11 @@ pub struct BakeSection {
     /// Mass of the skin per area, lumped to its vertices (default `2.2 kg/m2`: skin of density
     /// 1.1 g/cm³ and 2 mm thickness).
     pub skin_areal_density: Option<Quantity>,
+    /// How far the stored render/collision surface of a rigid body may depart from its
+    /// cleaned surface (`"0.1 mm"` by default; `"0 mm"` keeps every triangle): each surface is
+    /// simplified to that error (meshoptimizer, vertices kept in place). Mass properties and
+    /// frames always come from the full surface.
+    pub surface_error: Option<Quantity>,
 }
 
 /// A material as written; missing fields take the defaults.
@@ -95,6 +100,8 @@ pub struct BakeParams {
     pub constraint: SpringParams,
     /// Skin mass per area, kg/m².
     pub skin_areal_density: f64,
+    /// Largest departure of a stored rigid surface from the cleaned one, m (0: not simplified).
+    pub surface_error: f64,
 }
 
 /// A material in reports, named fields in SI units.
@@ -165,6 +172,7 @@ impl BakeParams {
                 damping: 0.1,
             },
             skin_areal_density: 2.2,
+            surface_error: 1e-4,
         }
     }
 
@@ -275,7 +283,13 @@ impl BakeParams {
                 "must be positive".to_string(),
             ));
         }
+        let surface_error = match &section.surface_error {
+            None => d.surface_error,
+            Some(v) => nape_mesh::quantity::parse_length_or_zero(v)
+                .map_err(|e| bad("bake.surface_error", e))?,
+        };
         Ok(BakeParams {
+            surface_error,
             tables: section.tables.as_ref().map(|t| base.join(t)),
             muscle,
             muscles,
@@ -324,6 +338,14 @@ mod tests {
         assert_eq!((trap.youngs_modulus, trap.poisson_ratio), (20e3, 0.45));
         assert_eq!(p.material_of("other").poisson_ratio, 0.4);
         assert_eq!(p.epidermal.stiffness, Some(2000.0));
+        assert_eq!(p.surface_error, 1e-4);
+        let p = BakeParams::from_section(
+            &section("surface_error = \"0 mm\"\n"),
+            Path::new("p.toml"),
+            Path::new("."),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(p.surface_error, 0.0);
     }
 
     #[test]
