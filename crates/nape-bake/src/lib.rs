@@ -176,6 +176,7 @@ pub fn bake(inputs: &BakeInputs) -> Result<Baked, BakeError> {
         tool_version: env!("CARGO_PKG_VERSION").into(),
         pipeline_sha256: pipeline_sha,
         inputs: provenance_inputs,
+        attribution: art.anatomy.manifest.anatomy.attribution.clone(),
     };
     let (full, assembly) = assemble::assemble(&art, &rig, &params, provenance)?;
     lap("assemble", &mut seconds);

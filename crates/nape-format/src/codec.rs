@@ -131,6 +131,9 @@ struct ProvenanceDoc {
     tool_version: String,
     pipeline_sha256: String,
     inputs: Vec<InputDoc>,
+    /// 1.1: absent when empty, so files without one are unchanged.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    attribution: String,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -635,6 +638,7 @@ fn document(model: &Model, digest: &str) -> Document {
             tool: p.tool.clone(),
             tool_version: p.tool_version.clone(),
             pipeline_sha256: p.pipeline_sha256.clone(),
+            attribution: p.attribution.clone(),
             inputs: p
                 .inputs
                 .iter()
@@ -934,6 +938,7 @@ fn decode(doc: Document, t: &mut In<'_>) -> Result<Model, FormatError> {
         tool: doc.provenance.tool,
         tool_version: doc.provenance.tool_version,
         pipeline_sha256: doc.provenance.pipeline_sha256,
+        attribution: doc.provenance.attribution,
         inputs: doc
             .provenance
             .inputs

@@ -51,6 +51,9 @@ pub struct Provenance {
     pub pipeline_sha256: String,
     /// Every input file with its hash, in the order the tool lists them.
     pub inputs: Vec<InputFile>,
+    /// The attribution the source data requires of anything derived from it (BodyParts3D's
+    /// CC BY-SA notice, for example); empty if none.
+    pub attribution: String,
 }
 
 /// One input file of a bake.

@@ -393,6 +393,7 @@ pub fn sample_model() -> Model {
                 path: "sample-input.txt".into(),
                 sha256: hex,
             }],
+            attribution: String::new(),
         },
         // The base-skull joint takes the whole of any head motion.
         head_shares: vec![[1.0; 3], [0.0; 3]],

@@ -380,6 +380,11 @@ fn build(s: &Sizes) -> Model {
                     sha256: g.hex(),
                 })
                 .collect(),
+            attribution: if g.next().is_multiple_of(2) {
+                g.name("attribution", 0)
+            } else {
+                String::new()
+            },
         },
         bodies,
         joints,
