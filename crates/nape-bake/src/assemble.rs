@@ -142,39 +142,17 @@ pub struct Component {
     pub constrained_nodes: usize,
 }
 
-/// The connected pieces of a mesh: per element, the index of its piece (pieces numbered by
-/// first element).
-pub fn element_components(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
-    let mut parent: Vec<usize> = (0..node_count).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    for e in elements {
-        let r = find(&mut parent, e[0] as usize);
-        for &n in &e[1..] {
-            let q = find(&mut parent, n as usize);
-            parent[q] = r;
-        }
-    }
-    let mut label = std::collections::HashMap::new();
-    elements
-        .iter()
-        .map(|e| {
-            let root = find(&mut parent, e[0] as usize);
-            let next = label.len();
-            *label.entry(root).or_insert(next)
-        })
-        .collect()
-}
-
 /// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
 pub fn quaternion_of(m: &[[f64; 3]; 3]) -> [f64; 4] {
     let m = Matrix3::from_fn(|r, c| m[r][c]);
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    quaternion_array(&UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(m),
+    ))
+}
+
+/// `[w, x, y, z]` of a unit quaternion, with `w ≥ 0` (the same rotation either way; one sign
+/// keeps bakes byte-identical).
+pub fn quaternion_array(q: &UnitQuaternion<f64>) -> [f64; 4] {
     let s = if q.w < 0.0 { -1.0 } else { 1.0 };
     [s * q.w, s * q.i, s * q.j, s * q.k]
 }
@@ -216,7 +194,7 @@ pub fn assemble(
                       k: f64,
                       c: f64,
                       rest: f64| {
-        let name = format!("{kind:?}").to_lowercase();
+        let name = crate::prune::kind_name(kind);
         let rest = if rest < MIN_REST_LENGTH {
             *report.raised_rest_lengths.entry(name.clone()).or_default() += 1;
             MIN_REST_LENGTH
@@ -380,7 +358,7 @@ pub fn assemble(
             .iter()
             .map(|c| &c.nodes[..c.kind.node_count()])
             .collect();
-        let piece = element_components(v.mesh.nodes.len(), &cells);
+        let piece = nape_format::connected_pieces(v.mesh.nodes.len(), &cells);
         let pieces = piece.iter().max().map_or(0, |m| m + 1);
         let mut node_piece = vec![usize::MAX; v.mesh.nodes.len()];
         for (c, cell) in cells.iter().enumerate() {

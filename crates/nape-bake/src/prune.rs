@@ -161,11 +161,6 @@ fn pose_parts(p: &Pose) -> (UnitQuaternion<f64>, Vector3<f64>) {
     )
 }
 
-fn quat_array(q: &UnitQuaternion<f64>) -> [f64; 4] {
-    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
-    [s * q.w, s * q.i, s * q.j, s * q.k]
-}
-
 /// The merged static body and the transform of each merged body's points into its frame.
 struct Ground {
     body: Body,
@@ -347,7 +342,7 @@ pub fn prune(model: &Model, scene: &Scene) -> (Model, PruneReport) {
                 let q = r * ft + t;
                 Pose {
                     translation: [q.x, q.y, q.z],
-                    rotation: quat_array(&(r * fr)),
+                    rotation: crate::assemble::quaternion_array(&(r * fr)),
                 }
             }
             None => *f,

@@ -367,6 +367,38 @@ pub struct FeBody {
     pub material: Material,
 }
 
+/// The connected pieces of a mesh whose `elements` (node lists, indices below `node_count`)
+/// share nodes: per element, the number of its piece, pieces numbered in order of their first
+/// element.
+pub fn connected_pieces(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut parent: Vec<usize> = (0..node_count).collect();
+    for e in elements.iter().filter(|e| !e.is_empty()) {
+        let r = find(&mut parent, e[0] as usize);
+        for &n in &e[1..] {
+            let q = find(&mut parent, n as usize);
+            parent[q] = r;
+        }
+    }
+    let mut label = std::collections::HashMap::new();
+    elements
+        .iter()
+        .map(|e| {
+            let root = e
+                .first()
+                .map_or(usize::MAX, |&n| find(&mut parent, n as usize));
+            let next = label.len();
+            *label.entry(root).or_insert(next)
+        })
+        .collect()
+}
+
 impl FeBody {
     /// Start of each element's nodes in `connectivity`, plus the total at the end
     /// (length `element_kinds.len() + 1`).

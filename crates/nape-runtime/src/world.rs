@@ -974,7 +974,7 @@ impl World {
             .iter()
             .map(|b| b.rot.to_rotation_matrix().into_inner())
             .collect();
-        world.free_components = world.find_free_components(model);
+        world.free_components = world.find_free_components();
         world.pose_kinematic(0.0, None);
         world.update_activations(0.0);
         world.bodies0 = world.bodies.clone();
@@ -1044,7 +1044,7 @@ impl World {
     }
 
     /// Connected pieces of the FE bodies that nothing holds (found at load).
-    fn find_free_components(&self, model: &Model) -> Vec<FreeComponent> {
+    fn find_free_components(&self) -> Vec<FreeComponent> {
         let np = self.x.len();
         let mut parent: Vec<usize> = (0..np).collect();
         fn find(p: &mut [usize], mut i: usize) -> usize {
@@ -1086,7 +1086,6 @@ impl World {
             c.1 += 1;
             c.2 += self.mass[i];
         }
-        let _ = model;
         comps
             .iter()
             .filter(|(_, c)| !c.0)

@@ -1398,50 +1398,53 @@ fn anchors(c: &mut Ctx, m: &Model) {
 /// Every connected piece of every FE body holds a node that a constraint spring, a crossed
 /// spring or an actuator pulls on. Out-of-range indices are skipped (`index_range` names them).
 fn fe_pieces(c: &mut Ctx, m: &Model) {
+    let offsets: Vec<Vec<usize>> = m
+        .fe_bodies
+        .iter()
+        .map(|f| f.connectivity_offsets())
+        .collect();
     let mut held: Vec<Vec<bool>> = m
         .fe_bodies
         .iter()
         .map(|f| vec![false; f.nodes.len()])
         .collect();
-    let mut hold = |a: u32| match m.anchors.get(a as usize) {
-        Some(Anchor::FeNode { fe_body, node }) => {
-            if let Some(h) = held
-                .get_mut(*fe_body as usize)
-                .and_then(|h| h.get_mut(*node as usize))
-            {
-                *h = true;
+    let mut hold = |a: u32| {
+        let (f, nodes): (u32, Vec<u32>) = match m.anchors.get(a as usize) {
+            Some(Anchor::FeNode { fe_body, node }) => (*fe_body, vec![*node]),
+            Some(Anchor::FeElement {
+                fe_body,
+                element,
+                weights,
+            }) => {
+                let (Some(fe), Some(o)) = (
+                    m.fe_bodies.get(*fe_body as usize),
+                    offsets.get(*fe_body as usize),
+                ) else {
+                    return;
+                };
+                let e = *element as usize;
+                let span = o
+                    .get(e)
+                    .zip(o.get(e + 1))
+                    .and_then(|(&lo, &hi)| fe.connectivity.get(lo..hi));
+                let nodes = span
+                    .unwrap_or_default()
+                    .iter()
+                    .zip(weights)
+                    .filter(|(_, w)| **w != 0.0)
+                    .map(|(&n, _)| n)
+                    .collect();
+                (*fe_body, nodes)
             }
-        }
-        Some(Anchor::FeElement {
-            fe_body,
-            element,
-            weights,
-        }) => {
-            let Some(fe) = m.fe_bodies.get(*fe_body as usize) else {
-                return;
-            };
-            let offsets = fe.connectivity_offsets();
-            let (Some(&lo), Some(&hi)) = (
-                offsets.get(*element as usize),
-                offsets.get(*element as usize + 1),
-            ) else {
-                return;
-            };
-            for (k, &n) in fe
-                .connectivity
-                .get(lo..hi)
-                .unwrap_or_default()
-                .iter()
-                .enumerate()
-            {
-                if weights.get(k).is_some_and(|w| *w != 0.0)
-                    && let Some(h) = held[*fe_body as usize].get_mut(n as usize)
-                {
-                    *h = true;
+            _ => return,
+        };
+        if let Some(h) = held.get_mut(f as usize) {
+            for n in nodes {
+                if let Some(x) = h.get_mut(n as usize) {
+                    *x = true;
                 }
             }
         }
-        _ => {}
     };
     for (k, ends) in m.springs.kind.iter().zip(&m.springs.anchors) {
         if matches!(k, SpringKind::Constraint | SpringKind::Crossed) {
@@ -1453,43 +1456,24 @@ fn fe_pieces(c: &mut Ctx, m: &Model) {
     }
     for (f, fe) in m.fe_bodies.iter().enumerate() {
         let n = fe.nodes.len();
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(parent: &mut [usize], mut x: usize) -> usize {
-            while parent[x] != x {
-                parent[x] = parent[parent[x]];
-                x = parent[x];
-            }
-            x
-        }
-        let offsets = fe.connectivity_offsets();
-        let elements: Vec<&[u32]> = offsets
+        let elements: Vec<&[u32]> = offsets[f]
             .windows(2)
             .filter_map(|w| fe.connectivity.get(w[0]..w[1]))
             .filter(|e| !e.is_empty() && e.iter().all(|&i| (i as usize) < n))
             .collect();
-        for e in &elements {
-            let r = find(&mut parent, e[0] as usize);
-            for &i in &e[1..] {
-                let q = find(&mut parent, i as usize);
-                parent[q] = r;
+        let piece = nape_format::connected_pieces(n, &elements);
+        let mut pieces: Vec<(usize, usize, bool)> = Vec::new(); // elements, first, held
+        for (e, (&p, el)) in piece.iter().zip(&elements).enumerate() {
+            if p == pieces.len() {
+                pieces.push((0, e, false));
             }
+            pieces[p].0 += 1;
+            pieces[p].2 |= el.iter().any(|&i| held[f][i as usize]);
         }
-        let mut root_held = vec![false; n];
-        for (i, &h) in held[f].iter().enumerate() {
-            if h {
-                let r = find(&mut parent, i);
-                root_held[r] = true;
-            }
-        }
-        let mut pieces: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
-        for (e, el) in elements.iter().enumerate() {
-            let r = find(&mut parent, el[0] as usize);
-            pieces.entry(r).or_insert((0, e)).0 += 1;
-        }
-        for (root, (count, first)) in pieces {
+        for (count, first, is_held) in pieces {
             c.test(
                 Invariant::FePieceHeld,
-                root_held[root],
+                is_held,
                 || fe_item(m, f),
                 || {
                     format!(
