@@ -1,4 +1,4 @@
-//! `nape-clean`: weld, repair, orient, filter, fill, clip, decimate and check anatomy surface
+//! `nape-clean`: weld, repair, orient, filter, fill, clip, decimate, remesh and check anatomy surface
 //! meshes; write cleaned OBJ files in metres and a JSON report of every change.
 //!
 //! Exit codes: 0 success, 1 an input is unusable (the message names the file and the
@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use nape_clean::profile::{ProfileFile, parse_length};
 use nape_clean::{AnatomyRequest, Request, SizeCheck};
 use nape_mesh::LengthUnit;
-use nape_mesh::clean::{ClipRegion, DecimateTarget, HalfSpace, KeepComponents};
+use nape_mesh::clean::{ClipRegion, DecimateTarget, HalfSpace, KeepComponents, RemeshTarget};
 
 /// Clean anatomy surface meshes: one cleaned OBJ per input (or one merged body), in metres and
 /// in the input's own frame, plus `report.json`.
@@ -80,6 +80,10 @@ struct Cli {
     /// Decimate within this surface deviation, a length with units (e.g. `0.2mm`).
     #[arg(long, value_name = "LEN")]
     decimate_error: Option<String>,
+    /// Remesh isotropically to this edge length, a length with units (e.g. `5mm`), keeping
+    /// edges sharper than 45 degrees.
+    #[arg(long, value_name = "LEN")]
+    remesh: Option<String>,
     /// Accept inputs whose size is implausible for a body part in the declared units.
     #[arg(long)]
     allow_any_size: bool,
@@ -265,6 +269,13 @@ fn apply_flags(cli: &Cli, profile: &mut ProfileFile) -> Result<()> {
         p.decimate = Some(DecimateTarget {
             max_faces: cli.decimate_faces,
             max_error_m,
+        });
+    }
+    if let Some(l) = &cli.remesh {
+        p.remesh = Some(RemeshTarget {
+            edge_length_m: parse_length(l).context("--remesh")?,
+            iterations: 10,
+            feature_angle_deg: 45.0,
         });
     }
     p.validate().context("the cleaning settings")?;

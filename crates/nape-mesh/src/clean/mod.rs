@@ -7,7 +7,7 @@
 //!
 //! Order: weld → drop degenerate and duplicate faces → repair non-manifold edges and
 //! vertices → orient → drop inner shells → keep components → fill holes → clip and cap →
-//! decimate. After filling, clipping and decimating, a repair pass runs again and records
+//! decimate → remesh. After filling, clipping, decimating and remeshing, a repair pass runs again and records
 //! the operations that changed something.
 
 mod clip;
@@ -18,6 +18,7 @@ mod holes;
 mod intersect;
 mod manifold;
 mod orient;
+mod remesh;
 mod weld;
 
 pub use clip::{ClipRegion, ClipReport, HalfSpace, clip};
@@ -30,6 +31,7 @@ pub use holes::{HoleFilling, HoleReport, fill_holes};
 pub use intersect::{count_self_intersections, self_intersecting_faces};
 pub use manifold::{ManifoldReport, repair_non_manifold};
 pub use orient::{OrientReport, orient_faces};
+pub use remesh::{RemeshReport, RemeshTarget, remesh};
 pub use weld::{WeldReport, collapse_repeated_corners, weld_vertices};
 
 use serde::{Deserialize, Serialize};
@@ -87,6 +89,8 @@ pub struct CleanProfile {
     pub clip: Option<ClipRegion>,
     /// Decimate to this target (none by default).
     pub decimate: Option<DecimateTarget>,
+    /// Remesh isotropically to this target (none by default).
+    pub remesh: Option<RemeshTarget>,
 }
 
 impl Default for CleanProfile {
@@ -101,6 +105,7 @@ impl Default for CleanProfile {
             fill_holes: HoleFilling::default(),
             clip: None,
             decimate: None,
+            remesh: None,
         }
     }
 }
@@ -149,6 +154,9 @@ impl CleanProfile {
         if let Some(d) = &self.decimate {
             d.validate().or_else(|reason| bad("decimate", reason))?;
         }
+        if let Some(r) = &self.remesh {
+            r.validate().or_else(|reason| bad("remesh", reason))?;
+        }
         Ok(())
     }
 }
@@ -175,6 +183,8 @@ pub enum OperationReport {
     Clip(ClipReport),
     /// [`decimate`].
     Decimate(DecimateReport),
+    /// [`remesh`].
+    Remesh(RemeshReport),
 }
 
 impl OperationReport {
@@ -190,6 +200,7 @@ impl OperationReport {
             OperationReport::FillHoles(_) => "fill_holes",
             OperationReport::Clip(_) => "clip",
             OperationReport::Decimate(_) => "decimate",
+            OperationReport::Remesh(_) => "remesh",
         }
     }
 
@@ -215,6 +226,7 @@ impl OperationReport {
             OperationReport::FillHoles(r) => r.holes_filled > 0,
             OperationReport::Clip(r) => r.faces_removed + r.faces_cut + r.cap_triangles > 0,
             OperationReport::Decimate(r) => r.triangles_after != r.triangles_before,
+            OperationReport::Remesh(r) => r.splits + r.collapses + r.flips > 0,
         }
     }
 }
@@ -291,6 +303,11 @@ pub fn clean(
     if let Some(target) = &profile.decimate {
         ops.push(OperationReport::Decimate(decimate(&mut m, target)));
         non_empty(&m, "decimate", "")?;
+        repair_pass(&mut m, profile, &mut ops)?;
+    }
+    if let Some(target) = &profile.remesh {
+        ops.push(OperationReport::Remesh(remesh(&mut m, target)));
+        non_empty(&m, "remesh", "")?;
         repair_pass(&mut m, profile, &mut ops)?;
     }
     Ok((m, ops))
