@@ -1,6 +1,11 @@
 //! `nape`: runs nape pipelines. `nape run <PIPELINE.toml> --out <DIR>` executes each stage's
 //! tool, skipping stages whose tool, parameters and inputs are unchanged since their last
 //! successful run.
+//!
+//! Exit codes: 0 every stage finished and every simulation completed; 1 a stage failed (the
+//! pipeline stopped there, earlier outputs intact) or the pipeline file is unusable; 2 wrong
+//! usage; 3 the pipeline finished, report included, but the runtime failed at least one
+//! scene's simulation (the report and the last line say which and why).
 
 mod pipeline;
 mod runner;
@@ -59,7 +64,13 @@ fn main() -> ExitCode {
                 quiet,
             };
             match runner::run(&pipeline, anatomy.as_deref(), &out, &opts) {
-                Ok(()) => ExitCode::SUCCESS,
+                Ok(outcome) if outcome.failed_simulations.is_empty() => ExitCode::SUCCESS,
+                Ok(outcome) => {
+                    for f in &outcome.failed_simulations {
+                        eprintln!("nape: simulation failed: {f}");
+                    }
+                    ExitCode::from(3)
+                }
                 Err(e) => {
                     eprintln!("nape: {e:#}");
                     ExitCode::from(1)

@@ -32,6 +32,12 @@ pub struct Pipeline {
     /// (docs/baked-format.md, "Baking"); `tables` names an input directory.
     #[serde(default)]
     pub bake: toml::Table,
+    /// The scenes to simulate and how (the scene-bake and sim stages).
+    #[serde(default)]
+    pub sim: SimStage,
+    /// Parameters of the report stage.
+    #[serde(default)]
+    pub report: ReportStage,
 }
 
 /// Name and description of a pipeline.
@@ -132,11 +138,58 @@ pub struct SkinStage {
     pub muscle_preference: Option<String>,
 }
 
+/// Options of the simulation stages: which scenes, and `nape-sim`'s options for all of them
+/// (docs/simulation.md). Each scene is baked pruned (`nape-bake --scene`, stage `scene`) and
+/// simulated (`nape-sim`, stage `sim`) into `<OUT>/sim/<scene>/`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimStage {
+    /// Scenes: a name (`flexion`: `scenes/flexion.toml` beside the pipeline file) or a path
+    /// to a scene file ending in `.toml`, relative to the pipeline file. None: no simulation.
+    #[serde(default)]
+    pub scenes: Vec<String>,
+    /// Time step, s (default 1/60).
+    pub dt: Option<f64>,
+    /// `backward-euler` (default) or `newmark`.
+    pub integrator: Option<String>,
+    /// A VTU frame every N steps (default 10); the report renders these frames.
+    pub vtu_every: Option<usize>,
+    /// An MCAP frame every N steps (default 1).
+    pub mcap_every: Option<usize>,
+    /// Simulated duration of every scene, s, replacing each scene's own.
+    pub duration: Option<f64>,
+    /// Inverted FE elements tolerated after a step before a run counts as failed (default 0).
+    pub max_inverted: Option<usize>,
+    /// Threads for the factorization (default 1).
+    pub threads: Option<usize>,
+}
+
+/// Options of the report stage (`nape-report`).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReportStage {
+    /// Width of one rendered view, pixels (default 320).
+    pub view_width: Option<u32>,
+}
+
+/// What a stage's failing tool means for the pipeline.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum OnFailure {
+    /// The pipeline stops with the stage's message.
+    Stop,
+    /// A simulation: when the tool failed but wrote this `summary.json` naming its failures,
+    /// the run is recorded as a failed simulation and the pipeline goes on (the report shows
+    /// it and `nape run` exits with 3 at the end); any other failure stops the pipeline.
+    SimulationSummary(PathBuf),
+}
+
 /// One stage to run: a tool, its arguments, what it reads and where it writes.
 #[derive(Clone, Debug)]
 pub struct Stage {
     /// Stage name (`anatomy`, `clean`, ...), also its output folder.
     pub name: &'static str,
+    /// The instance of a stage that runs once per scene (`scene`, `sim`): the scene's name.
+    pub instance: Option<String>,
     /// The tool binary's name.
     pub tool: &'static str,
     /// Arguments (paths already resolved).
@@ -145,13 +198,52 @@ pub struct Stage {
     pub inputs: Vec<PathBuf>,
     /// The stage's output directory.
     pub out_dir: PathBuf,
-    /// The files the stage owns in `out_dir` when it shares the directory with other
-    /// stages; empty when it owns the whole directory.
+    /// The files (or directories) the stage owns in `out_dir` when it shares the directory
+    /// with other stages; empty when it owns the whole directory.
     pub outputs: Vec<PathBuf>,
+    /// Parameters that key the stage besides its arguments: the sections of the pipeline
+    /// file the tool reads, when it is given the whole file (so that editing another section
+    /// does not rerun it).
+    pub params: Vec<String>,
+    /// What the tool failing means.
+    pub on_failure: OnFailure,
 }
 
-/// Every stage name, in order.
-pub const STAGES: [&str; 8] = [
+impl Stage {
+    /// A stage with no instance, no extra parameters, that stops the pipeline when it fails.
+    fn new(
+        name: &'static str,
+        tool: &'static str,
+        args: Vec<String>,
+        inputs: Vec<PathBuf>,
+        out_dir: PathBuf,
+    ) -> Stage {
+        Stage {
+            name,
+            instance: None,
+            tool,
+            args,
+            inputs,
+            out_dir,
+            outputs: Vec::new(),
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
+        }
+    }
+
+    /// `name` or `name instance`: how the stage is shown and its log is named.
+    pub fn id(&self) -> String {
+        match &self.instance {
+            Some(i) => format!("{} {i}", self.name),
+            None => self.name.to_string(),
+        }
+    }
+}
+
+/// Every stage name, in order. `scene` and `sim` run once per scene of `[sim] scenes`; the
+/// study stage (error against run time) will run between `sim` and `report`, reading
+/// `<OUT>/sim/` and writing `<OUT>/study/`, which the report then reads.
+pub const STAGES: [&str; 11] = [
     "anatomy",
     "clean",
     "fit",
@@ -160,6 +252,9 @@ pub const STAGES: [&str; 8] = [
     "skin",
     "bake",
     "check",
+    "scene",
+    "sim",
+    "report",
 ];
 
 /// What every stage builder needs: where relative paths in the pipeline file start, and the
@@ -224,9 +319,197 @@ impl Pipeline {
         let skin = self.skin_stage(&cx, &clean.out_dir, &fit.out_dir, &volume.out_dir);
         let bake = self.bake_stage(&cx, pipeline_path, [&clean, &fit, &volume, &skin]);
         let check = check_stage(&cx, &bake.out_dir);
+        let scenes = self.scene_files(pipeline_path, &cx)?;
+        let scene_bakes: Vec<Stage> = scenes
+            .iter()
+            .map(|(name, file)| self.scene_bake_stage(&cx, pipeline_path, &bake, name, file))
+            .collect();
+        let sims: Vec<Stage> = scenes
+            .iter()
+            .zip(&scene_bakes)
+            .map(|((name, file), baked)| self.sim_stage(name, file, baked))
+            .collect();
+        let report = self.report_stage(&cx, [&volume, &constraints, &skin, &bake, &check], &sims);
         stages.extend([clean, fit, volume, constraints, skin, bake, check]);
+        stages.extend(scene_bakes);
+        stages.extend(sims);
+        stages.push(report);
         debug_assert!(stages.iter().all(|s| STAGES.contains(&s.name)));
         Ok(stages)
+    }
+
+    /// The pipeline's `[pipeline]` and `[bake]` sections, the part of the file `nape-bake`
+    /// reads: they key the bake stages instead of the whole file.
+    fn bake_params(&self) -> Vec<String> {
+        let bake = toml::to_string(&self.bake).unwrap_or_default();
+        vec![format!("[pipeline] name = {:?}", self.pipeline.name), bake]
+    }
+
+    /// The tables directory `[bake] tables` names, if any.
+    fn bake_tables(&self, cx: &Paths<'_>) -> Option<PathBuf> {
+        let tables = self.bake.get("tables").and_then(|t| t.as_str())?;
+        Some(cx.resolve(Path::new(tables)))
+    }
+
+    /// `[sim] scenes` as (name, file): a bare name is `scenes/<name>.toml` beside the
+    /// pipeline file; names must be unique (each is a directory of `<OUT>/sim/`).
+    fn scene_files(&self, pipeline_path: &Path, cx: &Paths<'_>) -> Result<Vec<(String, PathBuf)>> {
+        let mut out: Vec<(String, PathBuf)> = Vec::new();
+        for entry in &self.sim.scenes {
+            let (name, file) = if entry.ends_with(".toml") {
+                let file = cx.resolve(Path::new(entry));
+                let name = file
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                (name, file)
+            } else {
+                (
+                    entry.clone(),
+                    cx.resolve(&Path::new("scenes").join(format!("{entry}.toml"))),
+                )
+            };
+            if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+                bail!(
+                    "{}: [sim] scenes: {entry:?} is not a scene name or file",
+                    pipeline_path.display()
+                );
+            }
+            if out.iter().any(|(n, _)| *n == name) {
+                bail!(
+                    "{}: [sim] scenes: {name:?} is listed twice",
+                    pipeline_path.display()
+                );
+            }
+            out.push((name, file));
+        }
+        Ok(out)
+    }
+
+    /// `nape-bake --pipeline <P> --artifacts <OUT> --scene <S> --out <OUT>/sim/<scene>/model.nape
+    /// --report <OUT>/sim/<scene>/bake-report.json`: the model pruned to what the scene moves
+    /// and looks at (docs/scenes.md). Keyed by the scene file, the `[bake]` section and the
+    /// full bake, whose provenance hashes every artifact the scene bake reads.
+    fn scene_bake_stage(
+        &self,
+        cx: &Paths<'_>,
+        pipeline_path: &Path,
+        bake: &Stage,
+        name: &str,
+        scene: &Path,
+    ) -> Stage {
+        let out_dir = cx.out.join("sim").join(name);
+        let outputs = ["model.nape", "bake-report.json"]
+            .map(|f| out_dir.join(f))
+            .to_vec();
+        let args = vec![
+            "--pipeline".into(),
+            path_arg(pipeline_path),
+            "--artifacts".into(),
+            path_arg(cx.out),
+            "--scene".into(),
+            path_arg(scene),
+            "--out".into(),
+            path_arg(&outputs[0]),
+            "--report".into(),
+            path_arg(&outputs[1]),
+        ];
+        let mut inputs = vec![scene.to_path_buf(), bake.out_dir.clone()];
+        inputs.extend(self.bake_tables(cx));
+        Stage {
+            instance: Some(name.to_string()),
+            outputs,
+            params: self.bake_params(),
+            ..Stage::new("scene", "nape-bake", args, inputs, out_dir)
+        }
+    }
+
+    /// `nape-sim <OUT>/sim/<scene>/model.nape --scene <S> --out <OUT>/sim/<scene> [options]
+    /// --quiet`: `trajectory.mcap`, `frames.pvd` with `frames/`, `summary.json`, `lbs.json`,
+    /// `lbs.md`. A run the runtime fails is recorded, not fatal (`OnFailure`).
+    fn sim_stage(&self, name: &str, scene: &Path, baked: &Stage) -> Stage {
+        let out_dir = baked.out_dir.clone();
+        let model = baked.outputs[0].clone();
+        let mut args = vec![
+            path_arg(&model),
+            "--scene".into(),
+            path_arg(scene),
+            "--out".into(),
+            path_arg(&out_dir),
+            "--quiet".into(),
+        ];
+        let s = &self.sim;
+        let options: [(&str, Option<String>); 7] = [
+            ("--dt", s.dt.map(|v| v.to_string())),
+            ("--integrator", s.integrator.clone()),
+            ("--vtu-every", s.vtu_every.map(|v| v.to_string())),
+            ("--mcap-every", s.mcap_every.map(|v| v.to_string())),
+            ("--duration", s.duration.map(|v| v.to_string())),
+            ("--max-inverted", s.max_inverted.map(|v| v.to_string())),
+            ("--threads", s.threads.map(|v| v.to_string())),
+        ];
+        for (flag, value) in options {
+            if let Some(v) = value {
+                args.extend([flag.into(), v]);
+            }
+        }
+        let outputs = [
+            "trajectory.mcap",
+            "frames.pvd",
+            "frames",
+            "summary.json",
+            "lbs.json",
+            "lbs.md",
+        ]
+        .map(|f| out_dir.join(f))
+        .to_vec();
+        let summary = out_dir.join("summary.json");
+        Stage {
+            instance: Some(name.to_string()),
+            outputs,
+            on_failure: OnFailure::SimulationSummary(summary),
+            ..Stage::new(
+                "sim",
+                "nape-sim",
+                args,
+                vec![model, scene.to_path_buf()],
+                out_dir,
+            )
+        }
+    }
+
+    /// `nape-report --artifacts <OUT> --out <OUT>/report --scene <name>... [--view-width W]`:
+    /// keyed by the small files it reads (reports, summaries, the `.pvd` indexes and the
+    /// stage timings); the MCAP and VTU files it also reads are named by `summary.json`
+    /// and `frames.pvd`, which change whenever a simulation reruns.
+    fn report_stage(&self, cx: &Paths<'_>, reads: [&Stage; 5], sims: &[Stage]) -> Stage {
+        let out_dir = cx.out.join("report");
+        let mut args = vec![
+            "--artifacts".into(),
+            path_arg(cx.out),
+            "--out".into(),
+            path_arg(&out_dir),
+        ];
+        for sim in sims {
+            args.extend(["--scene".into(), sim.instance.clone().unwrap_or_default()]);
+        }
+        if let Some(w) = self.report.view_width {
+            args.extend(["--view-width".into(), w.to_string()]);
+        }
+        let [volume, constraints, skin, bake, check] = reads;
+        let mut inputs = vec![
+            volume.out_dir.join("report.json"),
+            constraints.outputs[2].clone(),
+            skin.outputs[2].clone(),
+            bake.out_dir.join("report.json"),
+            check.out_dir.join("report.json"),
+            cx.out.join("clean").join("manifest.toml"),
+            cx.out.join("logs").join(crate::runner::TIMINGS),
+        ];
+        for sim in sims {
+            inputs.extend(["summary.json", "frames.pvd", "lbs.json"].map(|f| sim.out_dir.join(f)));
+        }
+        Stage::new("report", "nape-report", args, inputs, out_dir)
     }
 
     /// `nape-clean --anatomy <anatomy> --out <OUT>/clean [--profile P]`.
@@ -246,6 +529,9 @@ impl Pipeline {
         }
         Stage {
             name: "clean",
+            instance: None,
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
             tool: "nape-clean",
             args,
             inputs,
@@ -288,6 +574,9 @@ impl Pipeline {
         }
         Stage {
             name: "fit",
+            instance: None,
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
             tool: "nape-bind",
             args,
             inputs,
@@ -314,6 +603,9 @@ impl Pipeline {
         }
         Stage {
             name: "volume",
+            instance: None,
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
             tool: "nape-volume",
             args,
             inputs,
@@ -355,6 +647,9 @@ impl Pipeline {
         }
         Stage {
             name: "constraints",
+            instance: None,
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
             tool: "nape-bind",
             args,
             inputs,
@@ -397,6 +692,9 @@ impl Pipeline {
         }
         Stage {
             name: "skin",
+            instance: None,
+            params: Vec::new(),
+            on_failure: OnFailure::Stop,
             tool: "nape-bind",
             args,
             inputs: vec![
@@ -412,8 +710,10 @@ impl Pipeline {
 
 impl Pipeline {
     /// `nape-bake --pipeline <P> --artifacts <OUT> --out <OUT>/bake/model.nape --report
-    /// <OUT>/bake/report.json`: keyed by the pipeline file (its `[bake]` section), the tables
-    /// directory if it names one, and the outputs of the stages it reads.
+    /// <OUT>/bake/report.json`: keyed by the pipeline file's `[pipeline]` name and `[bake]`
+    /// section (not the whole file: a `[sim]` change must not rebake; the model's provenance
+    /// keeps the hash of the file it was baked from), the tables directory if it names one,
+    /// and the outputs of the stages it reads.
     fn bake_stage(&self, cx: &Paths<'_>, pipeline_path: &Path, reads: [&Stage; 4]) -> Stage {
         let out_dir = cx.out.join("bake");
         let args = vec![
@@ -426,14 +726,14 @@ impl Pipeline {
             "--report".into(),
             path_arg(&out_dir.join("report.json")),
         ];
-        let mut inputs = vec![pipeline_path.to_path_buf()];
-        inputs.extend(reads.iter().map(|s| s.out_dir.clone()));
+        let mut inputs: Vec<PathBuf> = reads.iter().map(|s| s.out_dir.clone()).collect();
         inputs.dedup();
-        if let Some(tables) = self.bake.get("tables").and_then(|t| t.as_str()) {
-            inputs.push(cx.resolve(Path::new(tables)));
-        }
+        inputs.extend(self.bake_tables(cx));
         Stage {
             name: "bake",
+            instance: None,
+            params: self.bake_params(),
+            on_failure: OnFailure::Stop,
             tool: "nape-bake",
             args,
             inputs,
@@ -449,6 +749,9 @@ fn check_stage(cx: &Paths<'_>, bake_dir: &Path) -> Stage {
     let out_dir = cx.out.join("check");
     Stage {
         name: "check",
+        instance: None,
+        params: Vec::new(),
+        on_failure: OnFailure::Stop,
         tool: "nape-check",
         args: vec![
             path_arg(&bake_dir.join("model.nape")),
@@ -477,6 +780,9 @@ fn phantom_stage(cx: &Paths<'_>, ph: &PhantomStage) -> Stage {
     }
     Stage {
         name: "anatomy",
+        instance: None,
+        params: Vec::new(),
+        on_failure: OnFailure::Stop,
         tool: "nape-phantom",
         args,
         inputs: vec![],
@@ -514,7 +820,13 @@ mod tests {
             .stages(Path::new("/p/x.toml"), None, out)
             .unwrap_or_default();
         let names: Vec<&str> = stages.iter().map(|s| s.name).collect();
-        assert_eq!(names, STAGES);
+        // No [sim] scenes: no scene or sim stage, the report all the same.
+        let expected: Vec<&str> = STAGES
+            .iter()
+            .copied()
+            .filter(|s| !["scene", "sim"].contains(s))
+            .collect();
+        assert_eq!(names, expected);
         let volume = &stages[3];
         assert_eq!(volume.tool, "nape-volume");
         assert_eq!(
@@ -555,9 +867,125 @@ mod tests {
                 "constraints",
                 "skin",
                 "bake",
-                "check"
+                "check",
+                "report"
             ]
         );
         assert_eq!(stages[0].inputs, [PathBuf::from("/p/a")]);
+    }
+
+    const SIM: &str = r#"
+        [pipeline]
+        name = "t"
+        [anatomy]
+        dir = "a"
+        [bake]
+        gravity = "9.81 m/s2"
+        [sim]
+        scenes = ["flexion", "other/jaw.toml"]
+        vtu_every = 5
+        dt = 0.01
+        "#;
+
+    #[test]
+    fn every_scene_is_baked_then_simulated_into_its_own_directory() {
+        let stages = pipeline(SIM)
+            .stages(Path::new("/p/x.toml"), None, Path::new("/o"))
+            .unwrap_or_default();
+        let ids: Vec<String> = stages.iter().map(Stage::id).collect();
+        assert_eq!(
+            ids[7..],
+            [
+                "scene flexion",
+                "scene jaw",
+                "sim flexion",
+                "sim jaw",
+                "report"
+            ]
+        );
+        let bake = &stages[7];
+        assert_eq!(bake.tool, "nape-bake");
+        assert_eq!(bake.out_dir, Path::new("/o/sim/flexion"));
+        assert_eq!(bake.outputs[0], Path::new("/o/sim/flexion/model.nape"));
+        assert_eq!(
+            bake.inputs,
+            [
+                PathBuf::from("/p/scenes/flexion.toml"),
+                PathBuf::from("/o/bake")
+            ]
+        );
+        let sim = &stages[10];
+        assert_eq!(sim.tool, "nape-sim");
+        assert_eq!(
+            sim.args,
+            [
+                "/o/sim/jaw/model.nape",
+                "--scene",
+                "/p/other/jaw.toml",
+                "--out",
+                "/o/sim/jaw",
+                "--quiet",
+                "--dt",
+                "0.01",
+                "--vtu-every",
+                "5"
+            ]
+        );
+        assert_eq!(
+            sim.on_failure,
+            OnFailure::SimulationSummary("/o/sim/jaw/summary.json".into())
+        );
+        let report = &stages[11];
+        assert_eq!(report.args[4..], ["--scene", "flexion", "--scene", "jaw"]);
+        assert!(
+            report
+                .inputs
+                .contains(&PathBuf::from("/o/sim/jaw/summary.json"))
+        );
+        assert!(
+            !report.inputs.iter().any(|i| i.ends_with("trajectory.mcap")),
+            "the report is keyed by the summaries, not the recordings"
+        );
+    }
+
+    #[test]
+    fn the_bakes_are_keyed_by_the_bake_section_not_the_whole_file() {
+        let a = pipeline(SIM);
+        let mut b = pipeline(SIM);
+        b.sim.dt = Some(0.02);
+        let stages = |p: &Pipeline| {
+            p.stages(Path::new("/p/x.toml"), None, Path::new("/o"))
+                .unwrap_or_default()
+        };
+        let (sa, sb) = (stages(&a), stages(&b));
+        for (x, y) in sa.iter().zip(&sb) {
+            let same = x.args == y.args && x.params == y.params && x.inputs == y.inputs;
+            assert_eq!(same, x.name != "sim", "{}", x.id());
+        }
+        let bake = sa
+            .iter()
+            .find(|s| s.name == "bake")
+            .map(|s| s.params.clone());
+        assert!(bake.is_some_and(|p| p.iter().any(|x| x.contains("gravity"))));
+        assert!(!sa[5].inputs.contains(&PathBuf::from("/p/x.toml")));
+    }
+
+    #[test]
+    fn scene_names_must_be_unique_and_plain() {
+        for scenes in [
+            r#"["a", "a"]"#,
+            r#"["x/a.toml", "a"]"#,
+            r#"["../a"]"#,
+            r#"[".toml"]"#,
+        ] {
+            let p = pipeline(&format!(
+                "[pipeline]\nname = \"t\"\n[anatomy]\ndir = \"a\"\n[sim]\nscenes = {scenes}\n"
+            ));
+            assert!(
+                p.stages(Path::new("/p/x.toml"), None, Path::new("/o"))
+                    .is_err(),
+                "{scenes}"
+            );
+        }
     }
 }

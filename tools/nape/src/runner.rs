@@ -10,7 +10,19 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::pipeline::{Pipeline, Stage};
+use crate::pipeline::{OnFailure, Pipeline, Stage};
+
+/// The stage timings file in `<OUT>/logs/`: every stage's last run (seconds, outcome), which
+/// the report shows. The report stage reads it, so its own run is not written there.
+pub const TIMINGS: &str = "timings.json";
+
+/// What a pipeline run came to.
+#[derive(Clone, Debug, Default)]
+pub struct Outcome {
+    /// Simulations the runtime failed (`sim <scene>: <cause>`), run now or before and
+    /// unchanged since: the pipeline finished, but not every scene did.
+    pub failed_simulations: Vec<String>,
+}
 
 /// How to run a pipeline.
 #[derive(Clone, Debug, Default)]
@@ -23,12 +35,43 @@ pub struct RunOptions {
     pub quiet: bool,
 }
 
-/// What keys a stage: a hash each of its tool, its arguments and its inputs.
+/// What keys a stage: a hash each of its tool, its arguments (with its extra parameters) and
+/// its inputs.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 struct StageKey {
     tool: String,
     args: String,
     inputs: String,
+}
+
+/// The marker a finished stage leaves: its key, and for a simulation the runtime failed, the
+/// failure (so that a skipped failed scene still counts as failed).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Marker {
+    #[serde(flatten)]
+    key: StageKey,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    simulation_failed: Option<String>,
+}
+
+/// One line of the timings file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Timing {
+    /// Stage name.
+    stage: String,
+    /// Scene, for the per-scene stages.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    instance: Option<String>,
+    /// Wall time of its last run, s.
+    seconds: f64,
+    /// `ok` or `simulation failed: <cause>`.
+    outcome: String,
+}
+
+/// The timings file.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct Timings {
+    stages: Vec<Timing>,
 }
 
 /// The prefix of the marker a successful stage leaves in its output directory
@@ -47,7 +90,7 @@ pub fn run(
     anatomy: Option<&Path>,
     out: &Path,
     opts: &RunOptions,
-) -> Result<()> {
+) -> Result<Outcome> {
     let pipeline = Pipeline::load(pipeline_path)?;
     let stages = pipeline.stages(pipeline_path, anatomy, out)?;
     let bin_dir = std::env::current_exe()
@@ -56,8 +99,17 @@ pub fn run(
         .map(Path::to_path_buf)
         .unwrap_or_default();
     let logs = out.join("logs");
+    let timings_path = logs.join(TIMINGS);
+    let mut timings = read_timings(&timings_path);
+    if !opts.dry_run && !timings_path.exists() {
+        fs::create_dir_all(&logs).with_context(|| format!("{}", logs.display()))?;
+        write_atomic(&timings_path, &serde_json::to_vec_pretty(&timings)?)?;
+    }
     let mut forced = false;
-    let mut upstream_ran = false;
+    // Outputs of the stages that (would) run: in a dry run, a stage reading one of them
+    // cannot be hashed yet.
+    let mut remade: Vec<PathBuf> = Vec::new();
+    let mut outcome = Outcome::default();
     let total = stages.len();
     let started = Instant::now();
     if !opts.quiet {
@@ -77,8 +129,12 @@ pub fn run(
                 bin_dir.display()
             );
         }
-        // Inputs produced by an upstream stage that will rerun cannot be hashed yet.
-        let key = if upstream_ran && opts.dry_run {
+        let upstream_remade = stage.inputs.iter().any(|input| {
+            remade
+                .iter()
+                .any(|r| input.starts_with(r) || r.starts_with(input))
+        });
+        let key = if upstream_remade && opts.dry_run {
             None
         } else {
             Some(stage_key(stage, &tool)?)
@@ -88,48 +144,119 @@ pub fn run(
             _ if forced => Some("forced by --from".to_string()),
             (None, _) => Some("an upstream stage reruns".to_string()),
             (_, None) => Some("never run".to_string()),
-            (Some(k), Some(p)) => why_changed(k, p),
+            (Some(k), Some(p)) => why_changed(k, &p.key),
         };
-        let label = format!("[{}/{}] {}", i + 1, total, stage.name);
+        let label = format!("[{}/{}] {}", i + 1, total, stage.id());
         let Some(reason) = reason else {
+            let failed = previous.and_then(|p| p.simulation_failed);
             if !opts.quiet {
-                println!("{label}: up to date");
+                match &failed {
+                    Some(f) => println!("{label}: up to date (simulation failed: {f})"),
+                    None => println!("{label}: up to date"),
+                }
+            }
+            if let Some(f) = failed {
+                outcome
+                    .failed_simulations
+                    .push(format!("{}: {f}", stage.id()));
             }
             continue;
         };
+        remade.extend(stage_outputs(stage));
         if opts.dry_run {
             println!(
                 "{label}: would run ({reason}): {} {}",
                 stage.tool,
                 stage.args.join(" ")
             );
-            upstream_ran = true;
             continue;
         }
         if !opts.quiet {
             println!("{label}: running ({reason})");
         }
         let t0 = Instant::now();
-        run_stage(stage, &tool, &logs)?;
+        let failed = run_stage(stage, &tool, &logs)?;
         let key = match key {
             Some(k) => k,
             None => stage_key(stage, &tool)?,
         };
-        write_marker(stage, &key)?;
-        upstream_ran = true;
+        write_marker(
+            stage,
+            &Marker {
+                key,
+                simulation_failed: failed.clone(),
+            },
+        )?;
+        let seconds = t0.elapsed().as_secs_f64();
+        if !stage.inputs.contains(&timings_path) {
+            timings.record(stage, seconds, failed.as_deref());
+            write_atomic(&timings_path, &serde_json::to_vec_pretty(&timings)?)?;
+        }
         if !opts.quiet {
-            println!("{label}: done in {:.2} s", t0.elapsed().as_secs_f64());
+            match &failed {
+                Some(f) => println!("{label}: simulation failed in {seconds:.2} s: {f}"),
+                None => println!("{label}: done in {seconds:.2} s"),
+            }
+        }
+        if let Some(f) = failed {
+            outcome
+                .failed_simulations
+                .push(format!("{}: {f}", stage.id()));
         }
     }
     if !opts.quiet && !opts.dry_run {
+        let failures = match outcome.failed_simulations.len() {
+            0 => String::new(),
+            n => format!(
+                " ({n} simulation{} failed: {})",
+                if n == 1 { "" } else { "s" },
+                outcome.failed_simulations.join("; ")
+            ),
+        };
         println!(
-            "pipeline {} finished in {:.2} s: {}",
+            "pipeline {} finished in {:.2} s: {}{failures}",
             pipeline.pipeline.name,
             started.elapsed().as_secs_f64(),
             out.display()
         );
     }
-    Ok(())
+    Ok(outcome)
+}
+
+/// What a stage (re)makes: its outputs, or its whole directory.
+fn stage_outputs(stage: &Stage) -> Vec<PathBuf> {
+    if stage.outputs.is_empty() {
+        vec![stage.out_dir.clone()]
+    } else {
+        stage.outputs.clone()
+    }
+}
+
+impl Timings {
+    /// Replaces (or adds, in stage order of arrival) the line of `stage`.
+    fn record(&mut self, stage: &Stage, seconds: f64, failed: Option<&str>) {
+        let line = Timing {
+            stage: stage.name.to_string(),
+            instance: stage.instance.clone(),
+            seconds,
+            outcome: failed.map_or("ok".to_string(), |f| format!("simulation failed: {f}")),
+        };
+        match self
+            .stages
+            .iter_mut()
+            .find(|t| t.stage == line.stage && t.instance == line.instance)
+        {
+            Some(t) => *t = line,
+            None => self.stages.push(line),
+        }
+    }
+}
+
+fn read_timings(path: &Path) -> Timings {
+    fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
 }
 
 fn why_changed(now: &StageKey, before: &StageKey) -> Option<String> {
@@ -146,9 +273,12 @@ fn why_changed(now: &StageKey, before: &StageKey) -> Option<String> {
     (!what.is_empty()).then(|| what.join(", "))
 }
 
-fn run_stage(stage: &Stage, tool: &Path, logs: &Path) -> Result<()> {
+/// Runs one stage's tool; `Ok(Some(cause))` when it is a simulation the runtime failed
+/// (the tool exited non-zero but its summary names the failures), an error when the tool
+/// failed in any other way.
+fn run_stage(stage: &Stage, tool: &Path, logs: &Path) -> Result<Option<String>> {
     fs::create_dir_all(logs).with_context(|| format!("{}", logs.display()))?;
-    let log_path = logs.join(format!("{}.log", stage.name));
+    let log_path = logs.join(format!("{}.log", stage.id().replace(' ', "-")));
     // A stage that does not finish must not look finished: drop its marker and its stale
     // outputs first.
     if stage.outputs.is_empty() {
@@ -158,9 +288,14 @@ fn run_stage(stage: &Stage, tool: &Path, logs: &Path) -> Result<()> {
         }
     } else {
         for f in stage.outputs.iter().chain([&marker_path(stage)]) {
-            if f.exists() {
-                fs::remove_file(f).with_context(|| format!("cannot remove {}", f.display()))?;
-            }
+            let removed = if f.is_dir() {
+                fs::remove_dir_all(f)
+            } else if f.exists() {
+                fs::remove_file(f)
+            } else {
+                Ok(())
+            };
+            removed.with_context(|| format!("cannot remove {}", f.display()))?;
         }
     }
     fs::create_dir_all(&stage.out_dir)
@@ -173,24 +308,48 @@ fn run_stage(stage: &Stage, tool: &Path, logs: &Path) -> Result<()> {
         .stderr(log)
         .status()
         .with_context(|| format!("cannot start {}", tool.display()))?;
-    if !status.success() {
-        let text = fs::read_to_string(&log_path).unwrap_or_default();
-        let tail: Vec<&str> = text.lines().rev().take(20).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
-        bail!(
-            "stage {} failed ({}); earlier stages' outputs are intact. Log {}:\n{}",
-            stage.name,
-            status,
-            log_path.display(),
-            tail.join("\n")
-        );
+    if status.success() {
+        return Ok(None);
     }
-    Ok(())
+    if let OnFailure::SimulationSummary(summary) = &stage.on_failure
+        && let Some(cause) = simulation_failure(summary)
+    {
+        return Ok(Some(cause));
+    }
+    let text = fs::read_to_string(&log_path).unwrap_or_default();
+    let tail: Vec<&str> = text.lines().rev().take(20).collect();
+    let tail: Vec<&str> = tail.into_iter().rev().collect();
+    bail!(
+        "stage {} failed ({}); earlier stages' outputs are intact. Log {}:\n{}",
+        stage.id(),
+        status,
+        log_path.display(),
+        tail.join("\n")
+    );
+}
+
+/// The first failure a simulation summary names (`step N (t = T s): cause`), or `None` when
+/// the file is missing, unreadable or names no failure.
+fn simulation_failure(summary: &Path) -> Option<String> {
+    let text = fs::read_to_string(summary).ok()?;
+    let value: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let first = value.get("failures")?.as_array()?.first()?;
+    Some(format!(
+        "step {} (t = {:.3} s): {}",
+        first.get("step")?,
+        first.get("time")?.as_f64()?,
+        first.get("cause")?.as_str()?
+    ))
 }
 
 fn stage_key(stage: &Stage, tool: &Path) -> Result<StageKey> {
     let tool_hash = hash_path(tool)?;
-    let args_hash = hex(&Sha256::digest(stage.args.join("\u{1f}").as_bytes()));
+    let mut args = stage.args.join("\u{1f}");
+    if !stage.params.is_empty() {
+        args.push('\u{1e}');
+        args.push_str(&stage.params.join("\u{1f}"));
+    }
+    let args_hash = hex(&Sha256::digest(args.as_bytes()));
     let mut h = Sha256::new();
     for input in &stage.inputs {
         h.update(hash_path(input)?.as_bytes());
@@ -238,18 +397,23 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn read_marker(stage: &Stage) -> Option<StageKey> {
+fn read_marker(stage: &Stage) -> Option<Marker> {
     let text = fs::read_to_string(marker_path(stage)).ok()?;
     serde_json::from_str(&text).ok()
 }
 
-fn write_marker(stage: &Stage, key: &StageKey) -> Result<()> {
-    let dir = &stage.out_dir;
-    let path = marker_path(stage);
+fn write_marker(stage: &Stage, marker: &Marker) -> Result<()> {
+    write_atomic(&marker_path(stage), &serde_json::to_vec_pretty(marker)?)
+}
+
+/// Writes `bytes` to a temporary file beside `path` and renames it into place.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
     let mut tmp =
         tempfile::NamedTempFile::new_in(dir).with_context(|| format!("{}", dir.display()))?;
-    tmp.write_all(serde_json::to_string_pretty(key)?.as_bytes())?;
-    tmp.persist(&path)
+    tmp.write_all(bytes)
+        .with_context(|| format!("{}", path.display()))?;
+    tmp.persist(path)
         .with_context(|| format!("{}", path.display()))?;
     Ok(())
 }
