@@ -14,11 +14,11 @@ const BONE: [u8; 3] = [226, 214, 180];
 /// FE muscle colour.
 const MUSCLE: [u8; 3] = [190, 62, 52];
 /// Physics skin colour.
-const SKIN: [u8; 3] = [236, 178, 136];
+const SKIN: [u8; 3] = [240, 150, 70];
 /// LBS skin colour (blue, so the two skins are not confused).
-const LBS_SKIN: [u8; 3] = [110, 150, 225];
+const LBS_SKIN: [u8; 3] = [80, 125, 220];
 /// Opacity of the skins over the muscles.
-const SKIN_OPACITY: f32 = 0.45;
+const SKIN_OPACITY: f32 = 0.5;
 /// Background.
 const BACKGROUND: [u8; 3] = [250, 250, 250];
 
@@ -268,24 +268,25 @@ pub fn energy_plot(
             .label_style(("sans-serif", 12))
             .draw()
             .map_err(plot_error)?;
-        let series: [(&str, usize, RGBColor); 3] = [
-            ("kinetic", 1, RGBColor(214, 96, 40)),
-            ("potential", 2, RGBColor(40, 110, 190)),
-            ("total", 3, RGBColor(20, 20, 20)),
+        // The total first, wide and grey, so that a component equal to it stays visible.
+        let series: [(&str, usize, RGBColor, u32); 3] = [
+            ("total", 3, RGBColor(150, 150, 150), 5),
+            ("potential", 2, RGBColor(40, 110, 190), 2),
+            ("kinetic", 1, RGBColor(214, 96, 40), 2),
         ];
-        for (name, k, colour) in series {
+        for (name, k, colour, width) in series {
             chart
                 .draw_series(LineSeries::new(
                     samples
                         .iter()
                         .filter(|s| s[k].is_finite())
                         .map(|s| (s[0], s[k])),
-                    colour.stroke_width(2),
+                    colour.stroke_width(width),
                 ))
                 .map_err(plot_error)?
                 .label(name)
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(width))
                 });
         }
         if let Some(t) = failure_time {
@@ -331,10 +332,12 @@ mod tests {
             }
         }
         assert!(red > 100, "the failure line is drawn: {red} red pixels");
-        assert!(
-            dark > 500,
-            "axes, text and the total line are drawn: {dark}"
-        );
+        assert!(dark > 300, "axes and text are drawn: {dark}");
+        let blue = (0..240)
+            .flat_map(|y| (0..400).map(move |x| (x, y)))
+            .filter(|&(x, y)| img.pixel(x, y).is_some_and(|p| p[2] > 150 && p[0] < 80))
+            .count();
+        assert!(blue > 100, "the potential line is drawn: {blue}");
         assert!(energy_plot("empty", &[], None, 100, 100).is_err());
     }
 

@@ -357,8 +357,8 @@ fn scene_figure(
     ))
 }
 
-/// Front view when the skin moves mostly sideways between rest and peak (rotation, lateral
-/// bending), side view otherwise.
+/// Front view when the skin moves more sideways than forwards and backwards between rest and
+/// peak (lateral bending; axial rotation moves both about equally), side view otherwise.
 fn choose_view(rest: &Frame, peak: &Frame, anterior: [f64; 3]) -> View {
     let lateral = [anterior[1], -anterior[0], 0.0];
     let (mut side, mut sagittal) = (0.0, 0.0);
@@ -368,11 +368,9 @@ fn choose_view(rest: &Frame, peak: &Frame, anterior: [f64; 3]) -> View {
             else {
                 continue;
             };
-            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let l = d[0] * lateral[0] + d[1] * lateral[1];
-            let f = d[0] * anterior[0] + d[1] * anterior[1];
-            side += l.abs();
-            sagittal += (f * f + d[2] * d[2]).sqrt();
+            let d = [b[0] - a[0], b[1] - a[1]];
+            side += (d[0] * lateral[0] + d[1] * lateral[1]).abs();
+            sagittal += (d[0] * anterior[0] + d[1] * anterior[1]).abs();
         }
     }
     if side > sagittal {

@@ -1,5 +1,6 @@
 //! Runs the stages of a pipeline, each keyed by the hash of its tool, parameters and inputs.
 
+use std::collections::BTreeMap;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -101,6 +102,8 @@ pub fn run(
     let logs = out.join("logs");
     let timings_path = logs.join(TIMINGS);
     let mut timings = read_timings(&timings_path);
+    let hash_cache = logs.join(HASH_CACHE);
+    let mut hashes = HashCache::load(&hash_cache);
     if !opts.dry_run && !timings_path.exists() {
         fs::create_dir_all(&logs).with_context(|| format!("{}", logs.display()))?;
         write_atomic(&timings_path, &serde_json::to_vec_pretty(&timings)?)?;
@@ -137,7 +140,7 @@ pub fn run(
         let key = if upstream_remade && opts.dry_run {
             None
         } else {
-            Some(stage_key(stage, &tool)?)
+            Some(stage_key(stage, &tool, &mut hashes)?)
         };
         let previous = read_marker(stage);
         let reason = match (&key, &previous) {
@@ -178,7 +181,7 @@ pub fn run(
         let failed = run_stage(stage, &tool, &logs)?;
         let key = match key {
             Some(k) => k,
-            None => stage_key(stage, &tool)?,
+            None => stage_key(stage, &tool, &mut hashes)?,
         };
         write_marker(
             stage,
@@ -203,6 +206,9 @@ pub fn run(
                 .failed_simulations
                 .push(format!("{}: {f}", stage.id()));
         }
+    }
+    if !opts.dry_run {
+        hashes.save(&hash_cache)?;
     }
     if !opts.quiet && !opts.dry_run {
         let failures = match outcome.failed_simulations.len() {
@@ -342,8 +348,8 @@ fn simulation_failure(summary: &Path) -> Option<String> {
     ))
 }
 
-fn stage_key(stage: &Stage, tool: &Path) -> Result<StageKey> {
-    let tool_hash = hash_path(tool)?;
+fn stage_key(stage: &Stage, tool: &Path, cache: &mut HashCache) -> Result<StageKey> {
+    let tool_hash = cache.hash_path(tool)?;
     let mut args = stage.args.join("\u{1f}");
     if !stage.params.is_empty() {
         args.push('\u{1e}');
@@ -352,7 +358,7 @@ fn stage_key(stage: &Stage, tool: &Path) -> Result<StageKey> {
     let args_hash = hex(&Sha256::digest(args.as_bytes()));
     let mut h = Sha256::new();
     for input in &stage.inputs {
-        h.update(hash_path(input)?.as_bytes());
+        h.update(cache.hash_path(input)?.as_bytes());
     }
     Ok(StageKey {
         tool: tool_hash,
@@ -361,19 +367,91 @@ fn stage_key(stage: &Stage, tool: &Path) -> Result<StageKey> {
     })
 }
 
-/// SHA-256 of a file, or of a directory's files (names and contents, sorted, recursively).
-fn hash_path(path: &Path) -> Result<String> {
-    let mut h = Sha256::new();
-    let mut files = Vec::new();
-    collect_files(path, &mut files)?;
-    files.sort();
-    for f in files {
-        let rel = f.strip_prefix(path).unwrap_or(&f);
-        h.update(rel.to_string_lossy().as_bytes());
-        h.update([0]);
-        h.update(fs::read(&f).with_context(|| format!("{}", f.display()))?);
+/// The hash cache file in `<OUT>/logs/`.
+const HASH_CACHE: &str = "hash-cache.json";
+
+/// A file's SHA-256 as last computed, with the size and modification time it had then.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+struct CachedHash {
+    len: u64,
+    modified_ns: u128,
+    sha256: String,
+}
+
+/// File hashes of earlier runs (`<OUT>/logs/hash-cache.json`), so that a file whose size and
+/// modification time (nanoseconds) are unchanged is not read again: tool binaries and large
+/// inputs are hashed once, not on every run. Keys stay content hashes.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct HashCache {
+    files: BTreeMap<PathBuf, CachedHash>,
+    #[serde(skip)]
+    changed: bool,
+}
+
+impl HashCache {
+    fn load(path: &Path) -> HashCache {
+        fs::read_to_string(path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
     }
-    Ok(hex(&h.finalize()))
+
+    fn save(&self, path: &Path) -> Result<()> {
+        if !self.changed {
+            return Ok(());
+        }
+        if let Some(dir) = path.parent() {
+            fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+        }
+        write_atomic(path, &serde_json::to_vec(self)?)
+    }
+
+    /// SHA-256 of one file's contents.
+    fn hash_file(&mut self, f: &Path) -> Result<String> {
+        let meta = fs::metadata(f).with_context(|| format!("{}", f.display()))?;
+        let modified_ns = meta
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos());
+        let key = f.canonicalize().unwrap_or_else(|_| f.to_path_buf());
+        if let Some(c) = self.files.get(&key)
+            && c.len == meta.len()
+            && c.modified_ns == modified_ns
+            && modified_ns != 0
+        {
+            return Ok(c.sha256.clone());
+        }
+        let sha256 = hex(&Sha256::digest(
+            fs::read(f).with_context(|| format!("{}", f.display()))?,
+        ));
+        self.files.insert(
+            key,
+            CachedHash {
+                len: meta.len(),
+                modified_ns,
+                sha256: sha256.clone(),
+            },
+        );
+        self.changed = true;
+        Ok(sha256)
+    }
+
+    /// SHA-256 over a file's, or a directory's files' (names and content hashes, sorted,
+    /// recursively), contents.
+    fn hash_path(&mut self, path: &Path) -> Result<String> {
+        let mut h = Sha256::new();
+        let mut files = Vec::new();
+        collect_files(path, &mut files)?;
+        files.sort();
+        for f in files {
+            let rel = f.strip_prefix(path).unwrap_or(&f);
+            h.update(rel.to_string_lossy().as_bytes());
+            h.update([0]);
+            h.update(self.hash_file(&f)?.as_bytes());
+        }
+        Ok(hex(&h.finalize()))
+    }
 }
 
 fn collect_files(path: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
