@@ -6,10 +6,14 @@
 
 mod cantilever;
 mod common;
+mod cook;
+mod fe_energy;
 mod inversion;
 mod jacobians;
 mod mass;
 mod oscillator;
 mod patch;
+mod patch_world;
 mod rigid;
+mod statics;
 mod world;
