@@ -1,0 +1,172 @@
+//! `nape-skfem-bridge <OUT.json>`: writes the inputs and nape's answers of the scikit-fem
+//! comparison (DESIGN §6: "same mesh, same load: static solution equal to scikit-fem's"),
+//! which `tests/python/test_skfem.py` reads and solves again with scikit-fem.
+//!
+//! Each case is a box of 6 × 3 × 3 cells of 1 cm (hexes, or six Kuhn tets per cell), its
+//! interior nodes moved off the lattice by up to 0.2 of a cell (so the hexes are not
+//! parallelepipeds), the paper's muscle material (E = 50 MPa, ν = 0.4, ρ = 1060 kg/m³),
+//! clamped at x = 0 (every dof of those nodes), loaded by a uniform body force ρ g. nape's
+//! side: the rest stiffness of `nape_runtime::fem::Element` (2×2×2 Gauss points for hexes,
+//! one point for tets) and the load `mᵢ g` with the kernel's row-sum lumped masses, which is
+//! the consistent load `∫ Nᵢ ρ g dV` of a uniform body force; the linear system is solved by
+//! a dense Cholesky factorization. The file holds the points, the cells in VTK node order,
+//! the material, gravity, the clamp plane, the load vector and nape's displacements
+//! (shortest round-trip floats). Exit 0 on success, 1 if the file cannot be written, 2 on
+//! wrong usage.
+
+use std::process::ExitCode;
+
+use nalgebra::{DMatrix, DVector, Point3, Vector3};
+use nape_runtime::fem::{Element, ElementKind, Material};
+use serde_json::json;
+
+const MATERIAL: Material = Material {
+    youngs_modulus: 50e6,
+    poisson_ratio: 0.4,
+    density: 1060.0,
+};
+const GRAVITY: [f64; 3] = [1.0, -2.0, -9.8];
+const CELLS: [usize; 3] = [6, 3, 3];
+const H: f64 = 0.01;
+
+/// Deterministic numbers in [-1, 1) (SplitMix64).
+fn next(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// The jittered box mesh: points and cells (VTK order).
+fn mesh(kind: ElementKind) -> (Vec<Point3<f64>>, Vec<Vec<usize>>) {
+    let n = CELLS;
+    let id = |i: usize, j: usize, k: usize| (k * (n[1] + 1) + j) * (n[0] + 1) + i;
+    let mut state = 5;
+    let mut nodes = Vec::new();
+    for k in 0..=n[2] {
+        for j in 0..=n[1] {
+            for i in 0..=n[0] {
+                let mut p = Point3::new(i as f64 * H, j as f64 * H, k as f64 * H);
+                let r = Vector3::new(next(&mut state), next(&mut state), next(&mut state));
+                if i > 0 && i < n[0] && j > 0 && j < n[1] && k > 0 && k < n[2] {
+                    p += r * (0.2 * H);
+                }
+                nodes.push(p);
+            }
+        }
+    }
+    let mut cells = Vec::new();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                let hex = [
+                    id(i, j, k),
+                    id(i + 1, j, k),
+                    id(i + 1, j + 1, k),
+                    id(i, j + 1, k),
+                    id(i, j, k + 1),
+                    id(i + 1, j, k + 1),
+                    id(i + 1, j + 1, k + 1),
+                    id(i, j + 1, k + 1),
+                ];
+                match kind {
+                    ElementKind::Tet4 => {
+                        for [a, b] in [[1, 2], [2, 3], [3, 7], [7, 4], [4, 5], [5, 1]] {
+                            let mut t = vec![hex[0], hex[a], hex[b], hex[6]];
+                            let p: Vec<_> = t.iter().map(|&v| nodes[v]).collect();
+                            if (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0])) < 0.0 {
+                                t.swap(1, 2);
+                            }
+                            cells.push(t);
+                        }
+                    }
+                    _ => cells.push(hex.to_vec()),
+                }
+            }
+        }
+    }
+    (nodes, cells)
+}
+
+/// nape's linear static solution and load vector, or why the mesh failed.
+fn solve(
+    kind: ElementKind,
+    nodes: &[Point3<f64>],
+    cells: &[Vec<usize>],
+) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let ndof = 3 * nodes.len();
+    let mut k = DMatrix::zeros(ndof, ndof);
+    let mut f = DVector::zeros(ndof);
+    for c in cells {
+        let p: Vec<_> = c.iter().map(|&v| nodes[v]).collect();
+        let e = Element::new(kind, &p, &MATERIAL).map_err(|e| e.to_string())?;
+        for (a, &va) in c.iter().enumerate() {
+            for r in 0..3 {
+                f[3 * va + r] += e.lumped_masses()[a] * GRAVITY[r];
+            }
+            for (b, &vb) in c.iter().enumerate() {
+                let mut view = k.fixed_view_mut::<3, 3>(3 * va, 3 * vb);
+                view += e.stiffness_block(a, b);
+            }
+        }
+    }
+    let free: Vec<usize> = (0..ndof).filter(|d| nodes[d / 3].x > 0.0).collect();
+    let kr = DMatrix::from_fn(free.len(), free.len(), |i, j| k[(free[i], free[j])]);
+    let fr = DVector::from_fn(free.len(), |i, _| f[free[i]]);
+    let ur = kr
+        .cholesky()
+        .ok_or("the stiffness is not positive definite")?
+        .solve(&fr);
+    let mut u = vec![0.0; ndof];
+    for (i, &d) in free.iter().enumerate() {
+        u[d] = ur[i];
+    }
+    Ok((u, f.iter().copied().collect()))
+}
+
+fn run(out: &str) -> Result<(), String> {
+    let mut cases = Vec::new();
+    for (name, kind, cell_type) in [
+        ("tet4", ElementKind::Tet4, "tetra"),
+        ("hex8", ElementKind::Hex8, "hexahedron"),
+    ] {
+        let (nodes, cells) = mesh(kind);
+        let (u, f) = solve(kind, &nodes, &cells)?;
+        cases.push(json!({
+            "name": name,
+            "cell_type": cell_type,
+            "points": nodes.iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>(),
+            "cells": cells,
+            "youngs_modulus": MATERIAL.youngs_modulus,
+            "poisson_ratio": MATERIAL.poisson_ratio,
+            "density": MATERIAL.density,
+            "gravity": GRAVITY,
+            "clamped_x": 0.0,
+            "load": f.chunks(3).collect::<Vec<_>>(),
+            "displacement": u.chunks(3).collect::<Vec<_>>(),
+        }));
+    }
+    let text =
+        serde_json::to_string_pretty(&json!({ "cases": cases })).map_err(|e| e.to_string())?;
+    // Written to a temporary file beside the output and renamed into place.
+    let partial = format!("{out}.partial");
+    std::fs::write(&partial, text).map_err(|e| format!("{partial}: {e}"))?;
+    std::fs::rename(&partial, out).map_err(|e| format!("{out}: {e}"))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [out] = args.as_slice() else {
+        eprintln!("usage: nape-skfem-bridge <OUT.json>");
+        return ExitCode::from(2);
+    };
+    match run(out) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("nape-skfem-bridge: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
