@@ -6,18 +6,17 @@
 //! own memory (no copy: `&[Vector3<f64>]` is contiguous `f64` triples); skin positions,
 //! body poses and activations are computed or gathered, so they are fresh arrays.
 
-// numpy views of the world's memory need `unsafe` (`PyArray::borrow_from_array` and the
-// reinterpretation of `[Vector3<f64>]` as `[f64]`); the workspace denies it elsewhere.
-#![allow(unsafe_code)]
-
 use std::path::PathBuf;
 use std::time::Instant;
 
-use nalgebra::Vector3;
 use nape_capi::{NapeCounts, state_digest};
 use nape_runtime::{Integrator, Options, RuntimeError};
-use numpy::ndarray::ArrayView2;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
+
+// numpy arrays over the world's memory need `unsafe` (`PyArray::borrow_from_array` and the
+// reinterpretation of `[Vector3<f64>]` as `[f64]`); the workspace denies it elsewhere.
+#[allow(unsafe_code)]
+mod view;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyIndexError, PyKeyError, PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -59,15 +58,6 @@ fn format_err(e: nape_format::FormatError, source: &str) -> PyErr {
         nape_format::FormatError::Io { .. } => PyOSError::new_err(e.to_string()),
         _ => FormatError::new_err(format!("{source}: {e}")),
     }
-}
-
-/// The `f64` coordinates of a run of points, without a copy.
-fn flat(points: &[Vector3<f64>]) -> &[f64] {
-    const _: () = assert!(std::mem::size_of::<Vector3<f64>>() == 3 * std::mem::size_of::<f64>());
-    const _: () = assert!(std::mem::align_of::<Vector3<f64>>() == std::mem::align_of::<f64>());
-    // SAFETY: nalgebra's `Matrix` is `repr(C)` over `ArrayStorage<f64, 3, 1>` (`[[f64; 3];
-    // 1]`), so a `Vector3<f64>` is three contiguous `f64` without padding (asserted above).
-    unsafe { std::slice::from_raw_parts(points.as_ptr().cast::<f64>(), 3 * points.len()) }
 }
 
 /// An item of a named group: its index, or its name.
@@ -242,26 +232,6 @@ struct World {
     skin: Vec<[f64; 3]>,
 }
 
-impl World {
-    /// A read-only numpy `(n, 3)` view of `points` (memory of the world held by `slf`).
-    fn view<'py>(
-        slf: &Bound<'py, Self>,
-        points: &[Vector3<f64>],
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let view = ArrayView2::from_shape((points.len(), 3), flat(points))
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        // SAFETY: the array borrows the world's particle storage and keeps the world object
-        // (`slf`) alive as its base, so the memory outlives the array. The runtime
-        // allocates that storage once in `World::new` and updates it in place, so it never
-        // moves (tests/python/test_nape_py.py checks the address across steps). The array
-        // is made read-only, and Python code cannot run while a method mutates the world
-        // (they hold the GIL), so no read races a write.
-        let array = unsafe { PyArray2::borrow_from_array(&view, slf.clone().into_any()) };
-        array.getattr("flags")?.setattr("writeable", false)?;
-        Ok(array)
-    }
-}
-
 #[pymethods]
 impl World {
     /// Advances the world by `dt` seconds and returns what the step did (a dict: time,
@@ -347,7 +317,7 @@ impl World {
     /// `(n, 3)` view of the world's memory (no copy) that follows the steps.
     fn particle_positions<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let w = slf.borrow();
-        World::view(slf, w.world.particle_positions())
+        view::points(slf.as_any(), w.world.particle_positions())
     }
 
     /// The node positions of FE body `fe_body` (index), m: a read-only `(n, 3)` view of
@@ -363,7 +333,7 @@ impl World {
                 w.counts.fe_bodies
             )));
         }
-        World::view(slf, w.world.fe_nodes(fe_body))
+        view::points(slf.as_any(), w.world.fe_nodes(fe_body))
     }
 
     /// Every skin vertex position (simulated and carried), m: a new `(n, 3)` array.
