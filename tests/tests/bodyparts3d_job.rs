@@ -2,7 +2,8 @@
 //! with the MakeHuman skin must fit the skin around every bone and muscle of the neck, bind
 //! every skin vertex of the neck region, tie every FE muscle to bones at both of its ends,
 //! put every anchor on the surface it was projected onto (issue 4's bar), and bake into
-//! models that nape-check passes, full and for two scenes (issue 5's).
+//! models that nape-check passes, full and for two scenes (issue 5's); then every scene is
+//! simulated and the report shows each one, a failed simulation included (issue 9's).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -38,7 +39,9 @@ fn the_fitted_makehuman_skin_encloses_and_binds_the_bodyparts3d_neck() {
         .unwrap();
     let log =
         String::from_utf8_lossy(&run.stdout).into_owned() + &String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "{log}");
+    // 0, or 3 when the runtime failed a scene's simulation (the pipeline still finished).
+    assert!(matches!(run.status.code(), Some(0 | 3)), "{log}");
+    simulations_and_report(out.path(), run.status.code(), &log);
 
     // No bone or muscle vertex between the C7 and mastoid levels outside the fitted skin,
     // each at least the clearance inside.
@@ -112,4 +115,55 @@ fn the_fitted_makehuman_skin_encloses_and_binds_the_bodyparts3d_neck() {
             String::from_utf8_lossy(&check.stdout)
         );
     }
+}
+
+/// Every scene of the pipeline simulated into `<OUT>/sim/<scene>/`, the report naming each
+/// failed one, the exit status 3 exactly when one failed, and the BodyParts3D attribution in
+/// the report.
+fn simulations_and_report(out: &Path, code: Option<i32>, log: &str) {
+    let md = std::fs::read_to_string(out.join("report/index.md")).unwrap();
+    assert!(out.join("report/index.html").is_file());
+    assert!(
+        md.contains("BodyParts3D, (c) The Database Center for Life Science"),
+        "attribution missing from the report"
+    );
+    let mut failed = 0;
+    for scene in [
+        "flexion",
+        "extension",
+        "rotation",
+        "lateral-flexion",
+        "jaw-open",
+        "excitation",
+    ] {
+        let dir = out.join("sim").join(scene);
+        let summary = read(&dir.join("summary.json"));
+        assert!(dir.join("trajectory.mcap").is_file() && dir.join("frames.pvd").is_file());
+        assert!(
+            out.join(format!("report/{scene}-frames.png")).is_file(),
+            "{scene}"
+        );
+        assert!(
+            out.join(format!("report/{scene}-energy.png")).is_file(),
+            "{scene}"
+        );
+        if summary["failures"].as_array().unwrap().is_empty() {
+            assert_eq!(summary["steps"], summary["steps_planned"], "{scene}");
+        } else {
+            failed += 1;
+            assert!(
+                md.contains(&format!("Simulation of {scene} failed at step")),
+                "{scene}: the report hides its failure"
+            );
+            assert!(
+                log.contains(&format!("sim {scene}: simulation failed")),
+                "{log}"
+            );
+        }
+    }
+    assert_eq!(code, Some(if failed > 0 { 3 } else { 0 }), "{log}");
+    assert!(md.contains(&format!(
+        "6 scenes simulated: {} completed, {failed} failed",
+        6 - failed
+    )));
 }

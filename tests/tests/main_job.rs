@@ -1,17 +1,22 @@
-//! The main job end to end: `nape run pipelines/default.toml` generates the phantom with
+//! The main job end to end: `nape run` on the default pipeline generates the phantom with
 //! real-data dirt, cleans it, fits the skin, meshes every FE muscle into a volume, binds the
-//! skin and the muscles, and a second run with nothing changed skips every stage.
+//! skin and the muscles, bakes, checks, bakes and simulates scenes and writes the report; a
+//! second run with nothing changed skips every stage, and a changed simulation parameter
+//! reruns only the simulations and the report. To keep CI short the test runs
+//! `pipelines/default.toml` with a shorter `[sim]` section (two scenes, 0.5 s each) in
+//! place of its six full scenes.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use nape_fixtures::workspace_root;
 use nape_tests::tool;
 use serde_json::Value;
 
-/// Every stage of the default pipeline, in order.
-const STAGES: [&str; 8] = [
+/// Every stage of the test pipeline, in order (as `nape run` names them).
+const STAGES: [&str; 13] = [
     "anatomy",
     "clean",
     "fit",
@@ -20,13 +25,55 @@ const STAGES: [&str; 8] = [
     "skin",
     "bake",
     "check",
+    "scene flexion",
+    "scene jaw-open",
+    "sim flexion",
+    "sim jaw-open",
+    "report",
 ];
+
+/// The simulated scenes of the test pipeline.
+const SCENES: [&str; 2] = ["flexion", "jaw-open"];
+
+/// `pipelines/default.toml` with its paths made absolute and its `[sim]` section replaced
+/// by two 0.5 s scenes with a VTU frame every `vtu_every` steps, written to
+/// `dir/quick.toml`; `extra` is appended to `[sim]`.
+fn quick_pipeline(dir: &Path, vtu_every: usize, extra: &str) -> PathBuf {
+    let root = workspace_root().join("pipelines");
+    let text = std::fs::read_to_string(root.join("default.toml")).unwrap();
+    let head = text.split("\n[sim]").next().unwrap();
+    let head = head.replace("\"profiles/", &format!("\"{}/profiles/", root.display()));
+    let scenes: Vec<String> = SCENES
+        .iter()
+        .map(|s| format!("\"{}/scenes/{s}.toml\"", root.display()))
+        .collect();
+    let path = dir.join("quick.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "{head}\n[sim]\nscenes = [{}]\nduration = 0.5\nvtu_every = {vtu_every}\n{extra}\n",
+            scenes.join(", ")
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// The width and height of a PNG file, from its IHDR chunk; panics if it is not a PNG.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
+    assert_eq!(&bytes[12..16], b"IHDR", "{}", path.display());
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    (be(&bytes[16..20]), be(&bytes[20..24]))
+}
 
 #[test]
 fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let nape = tool("nape").unwrap();
     let out = tempfile::tempdir().unwrap();
-    let pipeline = workspace_root().join("pipelines/default.toml");
+    let pipelines = tempfile::tempdir().unwrap();
+    let pipeline = quick_pipeline(pipelines.path(), 6, "");
     let run = || {
         Command::new(&nape)
             .arg("run")
@@ -181,12 +228,137 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let check = read("../check/report.json");
     assert_eq!(check["ok"], true, "{}", check["violations"]);
 
+    // Scene bakes and simulations: <OUT>/sim/<scene>/ with nape-sim's outputs, every run
+    // complete, pruned below the full model.
+    for scene in SCENES {
+        let dir = out.path().join("sim").join(scene);
+        for f in [
+            "model.nape",
+            "trajectory.mcap",
+            "frames.pvd",
+            "summary.json",
+            "lbs.json",
+        ] {
+            assert!(dir.join(f).is_file(), "{scene}: {f}");
+        }
+        let summary: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            summary["failures"].as_array().unwrap().len(),
+            0,
+            "{scene}: {summary}"
+        );
+        assert_eq!(summary["steps"], 30, "{scene}: 0.5 s at 1/60 s");
+        assert_eq!(summary["steps"], summary["steps_planned"], "{scene}");
+        let pruned = nape_format::read_file(&dir.join("model.nape")).unwrap();
+        assert!(
+            pruned.skin.vertices.len() < model.skin.vertices.len(),
+            "{scene}"
+        );
+    }
+
+    // The report: HTML and Markdown naming every scene, with its frames and energy PNGs.
+    let report = out.path().join("report");
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    let md = std::fs::read_to_string(report.join("index.md")).unwrap();
+    for scene in SCENES {
+        for (suffix, min_w) in [("frames", 2 * 320), ("energy", 600)] {
+            let png = format!("{scene}-{suffix}.png");
+            assert!(
+                html.contains(&format!("src=\"{png}\"")),
+                "{png} not in index.html"
+            );
+            assert!(md.contains(&format!("]({png})")), "{png} not in index.md");
+            let (w, h) = png_size(&report.join(&png));
+            assert!(w >= min_w && h > 200, "{png}: {w}x{h}");
+        }
+        assert!(md.contains(&format!("## {scene}\n")), "{scene} section");
+    }
+    for table in [
+        "element counts beside the paper",
+        "Binding",
+        "Check",
+        "Stage timings",
+        "Physics against linear blend skinning",
+    ] {
+        assert!(md.contains(table), "{table} section missing");
+    }
+    assert!(
+        md.contains("2 scenes simulated: 2 completed, 0 failed"),
+        "{md}"
+    );
+    assert!(!md.contains("Could not read"), "{md}");
+
     let second = run();
     let log2 = String::from_utf8_lossy(&second.stdout).into_owned();
     assert!(second.status.success(), "{log2}");
     for stage in STAGES {
         assert!(log2.contains(&format!("{stage}: up to date")), "{log2}");
     }
+    assert!(!log2.contains("running"), "{log2}");
+
+    // One simulation parameter changed: only the simulations and the report rerun.
+    quick_pipeline(pipelines.path(), 10, "");
+    let third = run();
+    let log3 = String::from_utf8_lossy(&third.stdout).into_owned()
+        + &String::from_utf8_lossy(&third.stderr);
+    assert!(third.status.success(), "{log3}");
+    for stage in STAGES {
+        let expected = if stage.starts_with("sim ") {
+            "running (parameters changed"
+        } else if stage == "report" {
+            "running (inputs changed"
+        } else {
+            "up to date"
+        };
+        assert!(
+            log3.contains(&format!("{stage}: {expected}")),
+            "{stage}: {log3}"
+        );
+    }
+    let pvd = std::fs::read_to_string(out.path().join("sim/flexion/frames.pvd")).unwrap();
+    assert_eq!(
+        pvd.matches("<DataSet").count(),
+        4,
+        "steps 0, 10, 20, 30: {pvd}"
+    );
+
+    // The trapezoidal rule (Newmark), which inverts FE elements on the phantom after 17 steps
+    // (docs/simulation.md): the runtime fails the simulations; the pipeline still finishes
+    // with the report, which shows each failure, and exits with 3.
+    quick_pipeline(pipelines.path(), 10, "integrator = \"newmark\"");
+    let fourth = run();
+    let log4 = String::from_utf8_lossy(&fourth.stdout).into_owned()
+        + &String::from_utf8_lossy(&fourth.stderr);
+    let md = std::fs::read_to_string(report.join("index.md")).unwrap();
+    let mut failed = 0;
+    for scene in SCENES {
+        let summary: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.path().join("sim").join(scene).join("summary.json"))
+                .unwrap(),
+        )
+        .unwrap();
+        if summary["failures"].as_array().unwrap().is_empty() {
+            continue;
+        }
+        failed += 1;
+        assert!(
+            log4.contains(&format!("sim {scene}: simulation failed")),
+            "{log4}"
+        );
+        assert!(
+            md.contains(&format!("Simulation of {scene} failed at step")),
+            "{md}"
+        );
+        assert!(report.join(format!("{scene}-frames.png")).is_file());
+    }
+    assert!(
+        failed > 0,
+        "dt = 0.25 s with Newmark failed nothing: {log4}"
+    );
+    assert_eq!(fourth.status.code(), Some(3), "{log4}");
+    assert!(log4.contains("report: running"), "{log4}");
 }
 
 #[test]
