@@ -21,7 +21,19 @@ from pathlib import Path
 import meshio
 import numpy as np
 import pytest
-from skfem import Basis, ElementHex1, ElementTetP1, ElementVector, LinearForm, asm, condense, solve
+from skfem import (
+    Basis,
+    ElementHex1,
+    ElementQuad1,
+    ElementTetP1,
+    ElementVector,
+    FacetBasis,
+    LinearForm,
+    MeshQuad,
+    asm,
+    condense,
+    solve,
+)
 from skfem.io.meshio import from_meshio
 from skfem.models.elasticity import linear_elasticity
 
@@ -33,12 +45,17 @@ ELEMENTS = {"tetra": ElementTetP1, "hexahedron": ElementHex1}
 
 
 @pytest.fixture(scope="module")
-def cases(tmp_path_factory):
+def bridge(tmp_path_factory):
     assert BIN.is_file(), f"{BIN} is not built: run `cargo build --release --bins`"
     out = tmp_path_factory.mktemp("skfem") / "cases.json"
     run = subprocess.run([str(BIN), str(out)], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    return {c["name"]: c for c in json.loads(out.read_text())["cases"]}
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="module")
+def cases(bridge):
+    return {c["name"]: c for c in bridge["cases"]}
 
 
 def skfem_solution(case, intorder=None):
@@ -90,3 +107,55 @@ def test_static_solution_equals_scikit_fem(cases, name):
         quad_diff = np.abs(u_default - nape_u).max() / np.abs(nape_u).max()
         print(f"{name}: with scikit-fem's default quadrature the difference is {quad_diff:.2e}")
         assert quad_diff > 1e-6
+
+
+def cook_q4(n):
+    """Cook's membrane with scikit-fem's plane-stress bilinear quadrilaterals (2 x 2 Gauss
+    points), E = 1, nu = 1/3, the n x n mesh of equal edge divisions, clamped at x = 0, shear
+    traction 1/16 on x = 48: u_y at (48, 52) and (48, 60)."""
+    index = {}
+    points = []
+    for j in range(n + 1):
+        for i in range(n + 1):
+            s, r = i / n, j / n
+            index[i, j] = len(points)
+            points.append([48 * s, 44 * s + r * (44 - 28 * s)])
+    quads = [
+        [index[i, j], index[i + 1, j], index[i + 1, j + 1], index[i, j + 1]]
+        for j in range(n)
+        for i in range(n)
+    ]
+    mesh = MeshQuad(np.array(points).T, np.array(quads).T)
+    element = ElementVector(ElementQuad1())
+    basis = Basis(mesh, element, intorder=3)
+    e, nu = 1.0, 1.0 / 3.0
+    lam = e * nu / ((1 + nu) * (1 - 2 * nu))
+    mu = e / (2 * (1 + nu))
+    lam_plane_stress = 2 * lam * mu / (lam + 2 * mu)
+    k = asm(linear_elasticity(lam_plane_stress, mu), basis)
+    edge = FacetBasis(
+        mesh, element, facets=mesh.facets_satisfying(lambda x: np.isclose(x[0], 48.0)), intorder=3
+    )
+
+    @LinearForm
+    def traction(v, w):
+        return v[1] / 16.0
+
+    f = asm(traction, edge)
+    clamped = basis.get_dofs(lambda x: np.isclose(x[0], 0.0))
+    u = solve(*condense(k, f, D=clamped))
+    return u[basis.nodal_dofs[1, index[n, n // 2]]], u[basis.nodal_dofs[1, index[n, n]]]
+
+
+def test_cooks_membrane_hex_slab_equals_scikit_fem_q4(bridge):
+    """nape's hex slab in plane strain with the equivalent material is the plane-stress Q4."""
+    for row in bridge["cook"]:
+        middle, corner = cook_q4(row["n"])
+        d = max(abs(row["u_y_middle"] - middle) / middle, abs(row["u_y_corner"] - corner) / corner)
+        print(
+            f"Cook {row['n']}x{row['n']}: nape hex slab u_y(48, 52) {row['u_y_middle']:.6f}, "
+            f"scikit-fem Q4 {middle:.6f}; relative difference {d:.1e}"
+        )
+        assert d < 1e-10
+    # The published Q4 value on the 2 x 2 mesh.
+    assert abs(bridge["cook"][0]["u_y_middle"] - 11.85) < 0.006

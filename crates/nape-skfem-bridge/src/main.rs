@@ -11,7 +11,9 @@
 //! the consistent load `∫ Nᵢ ρ g dV` of a uniform body force; the linear system is solved by
 //! a dense Cholesky factorization. The file holds the points, the cells in VTK node order,
 //! the material, gravity, the clamp plane, the load vector and nape's displacements
-//! (shortest round-trip floats). Exit 0 on success, 1 if the file cannot be written, 2 on
+//! (shortest round-trip floats). It also holds nape's Cook's membrane displacements on hex
+//! slabs (plane strain with the plane-stress-equivalent material), which the test compares
+//! with scikit-fem's plane-stress bilinear quadrilaterals on the same 2-D mesh. Exit 0 on success, 1 if the file cannot be written, 2 on
 //! wrong usage.
 
 use std::process::ExitCode;
@@ -90,40 +92,94 @@ fn mesh(kind: ElementKind) -> (Vec<Point3<f64>>, Vec<Vec<usize>>) {
     (nodes, cells)
 }
 
-/// nape's linear static solution and load vector, or why the mesh failed.
-fn solve(
+/// The rest stiffness of a mesh of one kind (kernels' blocks) and its lumped masses.
+fn assemble(
     kind: ElementKind,
     nodes: &[Point3<f64>],
     cells: &[Vec<usize>],
-) -> Result<(Vec<f64>, Vec<f64>), String> {
+    material: &Material,
+) -> Result<(DMatrix<f64>, Vec<f64>), String> {
     let ndof = 3 * nodes.len();
     let mut k = DMatrix::zeros(ndof, ndof);
-    let mut f = DVector::zeros(ndof);
+    let mut masses = vec![0.0; nodes.len()];
     for c in cells {
         let p: Vec<_> = c.iter().map(|&v| nodes[v]).collect();
-        let e = Element::new(kind, &p, &MATERIAL).map_err(|e| e.to_string())?;
+        let e = Element::new(kind, &p, material).map_err(|e| e.to_string())?;
         for (a, &va) in c.iter().enumerate() {
-            for r in 0..3 {
-                f[3 * va + r] += e.lumped_masses()[a] * GRAVITY[r];
-            }
+            masses[va] += e.lumped_masses()[a];
             for (b, &vb) in c.iter().enumerate() {
                 let mut view = k.fixed_view_mut::<3, 3>(3 * va, 3 * vb);
                 view += e.stiffness_block(a, b);
             }
         }
     }
-    let free: Vec<usize> = (0..ndof).filter(|d| nodes[d / 3].x > 0.0).collect();
+    Ok((k, masses))
+}
+
+/// `K u = f` with the `fixed` dofs held at zero, by dense Cholesky.
+fn solve(k: &DMatrix<f64>, f: &[f64], fixed: impl Fn(usize) -> bool) -> Result<Vec<f64>, String> {
+    let free: Vec<usize> = (0..f.len()).filter(|&d| !fixed(d)).collect();
     let kr = DMatrix::from_fn(free.len(), free.len(), |i, j| k[(free[i], free[j])]);
     let fr = DVector::from_fn(free.len(), |i, _| f[free[i]]);
     let ur = kr
         .cholesky()
         .ok_or("the stiffness is not positive definite")?
         .solve(&fr);
-    let mut u = vec![0.0; ndof];
+    let mut u = vec![0.0; f.len()];
     for (i, &d) in free.iter().enumerate() {
         u[d] = ur[i];
     }
-    Ok((u, f.iter().copied().collect()))
+    Ok(u)
+}
+
+/// Cook's membrane (see `crates/nape-runtime/tests/verify/cook.rs`) as an n × n hex slab one
+/// unit thick, plane strain with the plane-stress-equivalent material of E = 1, ν = 1/3
+/// (E* = 15/16, ν* = 1/4, every u_z held), clamped at x = 0, the shear traction 1/16 on the
+/// face x = 48 as consistent nodal loads: nape's u_y at the middle of the loaded edge
+/// (48, 52) and at the top corner (48, 60).
+fn cook(n: usize) -> Result<(f64, f64), String> {
+    let id = |i: usize, j: usize, k: usize| (j * (n + 1) + i) * 2 + k;
+    let mut nodes = vec![Point3::origin(); 2 * (n + 1) * (n + 1)];
+    for j in 0..=n {
+        for i in 0..=n {
+            let (s, r) = (i as f64 / n as f64, j as f64 / n as f64);
+            for k in 0..2 {
+                nodes[id(i, j, k)] =
+                    Point3::new(48.0 * s, 44.0 * s + r * (44.0 - 28.0 * s), k as f64);
+            }
+        }
+    }
+    let mut cells = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            cells.push(vec![
+                id(i, j, 0),
+                id(i + 1, j, 0),
+                id(i + 1, j + 1, 0),
+                id(i, j + 1, 0),
+                id(i, j, 1),
+                id(i + 1, j, 1),
+                id(i + 1, j + 1, 1),
+                id(i, j + 1, 1),
+            ]);
+        }
+    }
+    let material = Material {
+        youngs_modulus: 15.0 / 16.0,
+        poisson_ratio: 0.25,
+        density: 1.0,
+    };
+    let (k, _) = assemble(ElementKind::Hex8, &nodes, &cells, &material)?;
+    let mut f = vec![0.0; 3 * nodes.len()];
+    // Each rectangle of the loaded face, 16/n by 1, gives a quarter of its load to a corner.
+    for j in 0..n {
+        for (jj, kk) in [(j, 0), (j + 1, 0), (j, 1), (j + 1, 1)] {
+            f[3 * id(n, jj, kk) + 1] += (1.0 / 16.0) * (16.0 / n as f64) / 4.0;
+        }
+    }
+    let u = solve(&k, &f, |d| nodes[d / 3].x == 0.0 || d % 3 == 2)?;
+    let at = |j: usize| (u[3 * id(n, j, 0) + 1] + u[3 * id(n, j, 1) + 1]) / 2.0;
+    Ok((at(n / 2), at(n)))
 }
 
 fn run(out: &str) -> Result<(), String> {
@@ -133,7 +189,12 @@ fn run(out: &str) -> Result<(), String> {
         ("hex8", ElementKind::Hex8, "hexahedron"),
     ] {
         let (nodes, cells) = mesh(kind);
-        let (u, f) = solve(kind, &nodes, &cells)?;
+        let (k, masses) = assemble(kind, &nodes, &cells, &MATERIAL)?;
+        // A uniform body force: the lumped (row-sum) masses times g are its consistent load.
+        let f: Vec<f64> = (0..k.nrows())
+            .map(|d| masses[d / 3] * GRAVITY[d % 3])
+            .collect();
+        let u = solve(&k, &f, |d| nodes[d / 3].x == 0.0)?;
         cases.push(json!({
             "name": name,
             "cell_type": cell_type,
@@ -148,8 +209,13 @@ fn run(out: &str) -> Result<(), String> {
             "displacement": u.chunks(3).collect::<Vec<_>>(),
         }));
     }
-    let text =
-        serde_json::to_string_pretty(&json!({ "cases": cases })).map_err(|e| e.to_string())?;
+    let mut membrane = Vec::new();
+    for n in [2, 4, 8, 16] {
+        let (middle, corner) = cook(n)?;
+        membrane.push(json!({ "n": n, "u_y_middle": middle, "u_y_corner": corner }));
+    }
+    let text = serde_json::to_string_pretty(&json!({ "cases": cases, "cook": membrane }))
+        .map_err(|e| e.to_string())?;
     // Written to a temporary file beside the output and renamed into place.
     let partial = format!("{out}.partial");
     std::fs::write(&partial, text).map_err(|e| format!("{partial}: {e}"))?;
