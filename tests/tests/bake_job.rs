@@ -129,15 +129,16 @@ fn scene_bakes_are_smaller_than_the_full_model_and_report_what_went() {
     let (full, full_report) = bake_one(None);
     check(&full);
     assert!(full_report["prune"].is_null());
-    // The extruded muscles come in pieces; the ones no soft constraint holds are left out and
-    // the skin over them re-bound (nape-check's fe_piece_held passes above).
+    // The extruded muscles come in pieces; the ones soft constraints do not hold at three
+    // non-collinear nodes are left out and the skin over them re-bound (nape-check's
+    // fe_piece_held passes above).
     let assembly = &full_report["assembly"];
     for piece in assembly["dropped_pieces"].as_array().unwrap() {
         assert!(
             piece["reason"]
                 .as_str()
                 .unwrap()
-                .contains("no soft constraint"),
+                .contains("fewer than three non-collinear nodes"),
             "{piece}"
         );
     }

@@ -142,6 +142,37 @@ pub struct Component {
     pub constrained_nodes: usize,
 }
 
+/// Whether soft constraints at `points` hold a piece against rotation: at least three of
+/// them, not on one line (one at least 1 mm off the line through the farthest pair: a
+/// strap held across its width at both ends stays).
+fn holds_rigidly(points: &[Point3<f64>]) -> bool {
+    let Some(&a) = points.first() else {
+        return false;
+    };
+    let far = |from: Point3<f64>| {
+        points
+            .iter()
+            .copied()
+            .max_by(|p, q| (p - from).norm().total_cmp(&(q - from).norm()))
+            .unwrap_or(from)
+    };
+    let b = far(a);
+    let a = far(b);
+    let span = (b - a).norm();
+    if span <= 0.0 {
+        return false;
+    }
+    let axis = (b - a) / span;
+    let off = points
+        .iter()
+        .map(|p| {
+            let d = p - a;
+            (d - axis * d.dot(&axis)).norm()
+        })
+        .fold(0.0, f64::max);
+    off >= 1e-3
+}
+
 /// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
 pub fn quaternion_of(m: &[[f64; 3]; 3]) -> [f64; 4] {
     let m = Matrix3::from_fn(|r, c| m[r][c]);
@@ -346,9 +377,11 @@ pub fn assemble(
         );
     }
 
-    // FE bodies: their connected pieces (elements sharing nodes); a piece that no soft
-    // constraint holds would fall freely, so it is left out (`dropped_pieces`), its nodes and
-    // elements renumbered away.
+    // FE bodies: their connected pieces (elements sharing nodes); a piece that soft
+    // constraints do not hold at three non-collinear nodes would fall, or swing about the
+    // one or two points that hold it (tumbling fragments of an extrusion turned their
+    // elements' rotations by up to 90 degrees a step), so it is left out (`dropped_pieces`),
+    // its nodes and elements renumbered away.
     let mut fe_bodies = Vec::with_capacity(art.volumes.len());
     let mut fe_maps = Vec::with_capacity(art.volumes.len());
     for v in &art.volumes {
@@ -376,6 +409,7 @@ pub fn assemble(
         for &p in &piece {
             components[p].elements += 1;
         }
+        let mut holds: Vec<Vec<Point3<f64>>> = vec![Vec::new(); pieces];
         for c in art
             .constraints
             .constraints
@@ -387,9 +421,10 @@ pub fn assemble(
                 .filter(|&&p| p != usize::MAX)
             {
                 components[p].constrained_nodes += 1;
+                holds[p].push(v.mesh.nodes[c.node as usize]);
             }
         }
-        let held: Vec<bool> = components.iter().map(|c| c.constrained_nodes > 0).collect();
+        let held: Vec<bool> = holds.iter().map(|h| holds_rigidly(h)).collect();
         if !held.iter().any(|&h| h) {
             return Err(BakeError::Stale {
                 path: art.dir.join("bind/constraints.json"),
@@ -425,7 +460,9 @@ pub fn assemble(
                 pieces: dropped.len(),
                 elements: dropped.iter().map(|c| c.elements).sum(),
                 nodes: v.mesh.nodes.len() - kept_nodes.len(),
-                reason: "held by no soft constraint: it would fall freely".into(),
+                reason: "held by soft constraints at fewer than three non-collinear nodes: it \
+                         would fall or swing freely"
+                    .into(),
             });
         }
 
@@ -503,10 +540,12 @@ pub fn assemble(
         .unwrap_or(art.constraints.stiffness_n_per_m);
     for c in &art.constraints.constraints {
         let f = fe_of(&c.muscle);
-        let node = anchors.add(Anchor::FeNode {
-            fe_body: f,
-            node: fe_maps[f as usize].node[c.node as usize],
-        });
+        let node = fe_maps[f as usize].node[c.node as usize];
+        if node == u32::MAX {
+            // On a dropped piece (`dropped_pieces`).
+            continue;
+        }
+        let node = anchors.add(Anchor::FeNode { fe_body: f, node });
         let bone = anchors.add(Anchor::Rigid {
             body: body_of(&c.bone)?,
             point: c.local,
@@ -663,4 +702,23 @@ pub fn assemble(
     };
     model.validate()?;
     Ok((model, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_piece_is_held_only_at_three_points_off_one_line() {
+        let p = |x: f64, y: f64| Point3::new(x, y, 0.0);
+        assert!(!holds_rigidly(&[]));
+        assert!(!holds_rigidly(&[p(0.0, 0.0)]));
+        assert!(!holds_rigidly(&[p(0.0, 0.0), p(0.05, 0.0)]));
+        // A row of nodes along one line is a hinge.
+        let row: Vec<_> = (0..10).map(|i| p(0.01 * f64::from(i), 0.0)).collect();
+        assert!(!holds_rigidly(&row));
+        // 0.5 mm off the line is still a hinge; a strap held across its 2 mm width is not.
+        assert!(!holds_rigidly(&[p(0.0, 0.0), p(0.05, 0.0), p(0.1, 0.0005)]));
+        assert!(holds_rigidly(&[p(0.0, 0.0), p(0.1, 0.0), p(0.1, 0.002)]));
+    }
 }

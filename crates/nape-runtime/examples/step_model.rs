@@ -1,7 +1,8 @@
 //! Loads a baked model (`.nape`) and steps its scene, printing the model's size and the
 //! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
-//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton] [threads] [end|noend]`. The runtime library itself reads no
-//! files; this example does, through `nape_format::read_file`.
+//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton] [threads] [end|noend]` (`NAPE_STALE_TOL`
+//! sets the stale factor's GMRES tolerance, default 1e-8; `NAPE_WARP` warps it). The runtime
+//! library itself reads no files; this example does, through `nape_format::read_file`.
 
 use std::time::Instant;
 
@@ -41,7 +42,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(s) if s.starts_with("stale") => LinearSolver::StaleFactor {
             refactor_every: s.trim_start_matches("stale:").parse().unwrap_or(10),
             max_iterations: 30,
-            tolerance: 1e-8,
+            tolerance: std::env::var("NAPE_STALE_TOL")
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(1e-8),
         },
         _ => LinearSolver::Direct,
     };
