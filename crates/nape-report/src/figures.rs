@@ -235,7 +235,9 @@ pub fn energy_plot(
         .map(|s| s[0])
         .chain(failure_time)
         .fold(0.0f64, f64::max)
-        .max(1e-3);
+        .max(1e-3)
+        // Room for the failure line right of the last sample.
+        * if failure_time.is_some() { 1.04 } else { 1.0 };
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in samples {
         for &v in &s[1..] {
