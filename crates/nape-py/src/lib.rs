@@ -207,7 +207,7 @@ impl Model {
         let c = &self.counts;
         format!(
             "nape.Model({:?}: {} bodies, {} joints, {} actuators, {} FE bodies with {} nodes, \
-             {} skin vertices, scene {:?})",
+             {} skin vertices, scene {})",
             self.source,
             c.bodies,
             c.joints,
@@ -215,7 +215,7 @@ impl Model {
             c.fe_bodies,
             c.fe_nodes,
             c.skin_vertices,
-            self.scene()
+            self.scene().map_or("None".into(), |n| format!("{n:?}"))
         )
     }
 }
