@@ -112,6 +112,15 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| ReportError::io(dir, e))?;
     tmp.write_all(bytes).map_err(|e| ReportError::io(path, e))?;
+    // Readable by everyone, like any other file the pipeline writes (temporary files are
+    // created private).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| ReportError::io(path, e))?;
+    }
     tmp.persist(path)
         .map_err(|e| ReportError::io(path, e.error))?;
     Ok(())
