@@ -225,6 +225,9 @@ pub fn run(
             started.elapsed().as_secs_f64(),
             out.display()
         );
+        if let Some(report) = stages.iter().find(|s| s.name == "report") {
+            println!("report: {}", report.out_dir.join("index.html").display());
+        }
     }
     Ok(outcome)
 }
@@ -494,4 +497,39 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     tmp.persist(path)
         .with_context(|| format!("{}", path.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hash_cache_rehashes_a_file_whose_size_or_time_changed() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let f = dir.path().join("a.txt");
+        let write = |text: &str| fs::write(&f, text).unwrap_or_else(|e| panic!("{e}"));
+        write("one");
+        let mut cache = HashCache::default();
+        let first = cache.hash_path(dir.path()).unwrap_or_default();
+        assert!(cache.changed);
+        // Unchanged: served from the cache, the same key.
+        cache.changed = false;
+        assert_eq!(cache.hash_path(dir.path()).unwrap_or_default(), first);
+        assert!(!cache.changed, "an unchanged file was read again");
+        // New content of another size: a new key, whatever the clock did.
+        write("three");
+        let second = cache.hash_path(dir.path()).unwrap_or_default();
+        assert_ne!(second, first);
+        // The same size, a later modification time: rehashed.
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        write("four!");
+        let third = cache.hash_path(dir.path()).unwrap_or_default();
+        assert_ne!(third, second);
+        // Saved and loaded, it still knows the file.
+        let saved = dir.path().join("cache.json");
+        cache.save(&saved).unwrap_or_else(|e| panic!("{e}"));
+        let mut loaded = HashCache::load(&saved);
+        assert_eq!(loaded.hash_path(&f).ok(), cache.hash_path(&f).ok());
+        assert!(!loaded.changed);
+    }
 }
