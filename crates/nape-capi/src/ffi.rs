@@ -982,3 +982,50 @@ pub unsafe extern "C" fn nape_state_digest(world: *mut NapeWorld, out: *mut u64)
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn last_error() -> String {
+        // SAFETY: nape_last_error returns a live NUL-terminated string on this thread.
+        unsafe { CStr::from_ptr(nape_last_error()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn a_panic_becomes_a_status_with_its_message() {
+        assert_eq!(guard(|| panic!("boom at the boundary")), NapeStatus::Panic);
+        let msg = last_error();
+        assert!(
+            msg.contains("panic") && msg.contains("boom at the boundary"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_world_that_panicked_is_poisoned() {
+        let model = nape_format::sample::sample_model();
+        let world = Box::into_raw(Box::new(NapeWorld {
+            world: World::new(&model, Options::default()).expect("world"),
+            counts: NapeCounts::of(&model),
+            skin: Vec::new(),
+            poisoned: false,
+        }));
+        // SAFETY: `world` is a live world from Box::into_raw, freed once at the end.
+        unsafe {
+            assert_eq!(with_world(world, |_| panic!("half-way")), NapeStatus::Panic);
+            assert_eq!(
+                nape_world_step(world, 1.0 / 60.0, std::ptr::null_mut()),
+                NapeStatus::Poisoned
+            );
+            assert!(
+                last_error().contains("can only be freed"),
+                "{}",
+                last_error()
+            );
+            nape_world_free(world);
+        }
+    }
+}
