@@ -32,8 +32,9 @@ if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
   .venv/bin/maturin build --release --quiet -i .venv/bin/python -m crates/nape-py/Cargo.toml \
     --out target/wheels
   .venv/bin/python -m pip install -q --force-reinstall --no-deps target/wheels/nape-*.whl
-  # The Python clients load real baked models: the main job's, and two scene bakes.
+  # The Python clients load real baked models: the main job's, and two scene bakes. The C
+  # library is where cargo test built it (only cargo build copies it up to target/release).
   NAPE_MODELS="$models/default/bake/model.nape:$models/flexion.nape:$models/jaw-open.nape" \
-  NAPE_CAPI_LIB="$(pwd)/target/release/libnape_capi.a" \
+  NAPE_CAPI_LIB="$(pwd)/target/release/deps/libnape_capi.a" \
   NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
 fi

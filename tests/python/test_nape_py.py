@@ -9,7 +9,8 @@ runtime and the C ABI.
   written, inputs that reach the world, and errors as exceptions carrying the message.
 
 Models: the flexion and jaw-open scene bakes among NAPE_MODELS (scripts/test.sh bakes them).
-The C library: NAPE_CAPI_LIB (default target/release/libnape_capi.a).
+The C library: NAPE_CAPI_LIB (default: the newer of target/release/deps/libnape_capi.a and
+target/release/libnape_capi.a).
 """
 
 import os
@@ -23,7 +24,12 @@ import nape
 import nape_model
 
 ROOT = Path(__file__).resolve().parents[2]
-CAPI_LIB = Path(os.environ.get("NAPE_CAPI_LIB", ROOT / "target" / "release" / "libnape_capi.a"))
+# `cargo test` leaves the static library in target/release/deps/, `cargo build` copies it up.
+_CAPI_CANDIDATES = [ROOT / "target/release/deps/libnape_capi.a", ROOT / "target/release/libnape_capi.a"]
+CAPI_LIB = Path(
+    os.environ.get("NAPE_CAPI_LIB")
+    or max(_CAPI_CANDIDATES, key=lambda p: p.stat().st_mtime if p.exists() else 0)
+)
 DT = 1.0 / 60.0
 STEPS = 100
 
@@ -73,7 +79,7 @@ def test_flexion_digest_is_the_same_in_python_rust_and_c(flexion_path, flexion_s
     assert py_digest == rust_digest, f"python {py_digest:#018x} != rust {rust_digest:#018x}"
 
     if not CAPI_LIB.exists():
-        pytest.fail(f"{CAPI_LIB} is missing: build nape-capi (cargo build --release -p nape-capi)")
+        pytest.fail(f"{CAPI_LIB} is missing: build nape-capi (cargo build --release -p nape-capi) or set NAPE_CAPI_LIB")
     exe = tmp_path / "flexion_digest"
     subprocess.run(
         ["cc", "-std=c99", "-O2", "-I", str(ROOT / "crates/nape-capi/include"),

@@ -73,14 +73,26 @@ fn flexion_model() -> (PathBuf, Option<tempfile::TempDir>) {
     (model, Some(dir))
 }
 
-/// Compiles the C program against the static library next to this test's profile.
-fn build_c_program(out_dir: &Path) -> PathBuf {
-    let lib = profile_dir().join("libnape_capi.a");
+/// The static library built with the rlib this test links: `cargo test` leaves it in
+/// `target/<profile>/deps/` (only `cargo build` copies it up to `target/<profile>/`).
+fn static_library() -> PathBuf {
+    let deps = profile_dir().join("deps/libnape_capi.a");
+    let lib = if deps.is_file() {
+        deps
+    } else {
+        profile_dir().join("libnape_capi.a")
+    };
     assert!(
         lib.is_file(),
         "{} is missing: cargo builds it with this crate's library (crate-type staticlib)",
         lib.display()
     );
+    lib
+}
+
+/// Compiles the C program against the static library.
+fn build_c_program(out_dir: &Path) -> PathBuf {
+    let lib = static_library();
     let root = workspace_root();
     let exe = out_dir.join("flexion_digest");
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
