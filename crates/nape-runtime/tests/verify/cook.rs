@@ -205,10 +205,11 @@ fn cooks_membrane_converges_to_the_plane_stress_reference() {
 #[test]
 fn cooks_membrane_through_world_matches_the_linear_solve() {
     // The free-face hex slab, 8 × 8, solved statically by stepping a World: clamp by stiff
-    // zero-length springs to the rest positions of the x = 0 nodes, the edge load as gravity
-    // (g = 1 along y) on node masses equal to the nodal loads (the other nodes 1e-9 of the
-    // mean load), scaled by 1e-6 so that the corotated answer is the linear one to about
-    // u / L ≈ 5e-7.
+    // zero-length springs (1e8, about 1e9 times the slab's stiffness) to the rest positions
+    // of the x = 0 nodes, the edge load as gravity (g = 1 along y) on node masses equal to
+    // the nodal loads (the other nodes 1e-9 of the mean load), scaled by 1e-6 so that the
+    // corotated answer is the linear one to about u / L ≈ 5e-7. (With clamp springs of 1e6
+    // the difference was 1.8e-6 at load scales 1e-6 and 1e-7 alike: the clamp's compliance.)
     let (n, t, scale) = (8, 0.1, 1e-6);
     let mesh = membrane(ElementKind::Hex8, n, t);
     let material = Material {
@@ -236,7 +237,7 @@ fn cooks_membrane_through_world_matches_the_linear_solve() {
             });
             model
                 .springs
-                .push(SpringKind::Constraint, [a, a + 1], 1e6, 0.0, 0.0);
+                .push(SpringKind::Constraint, [a, a + 1], 1e8, 0.0, 0.0);
         }
     }
     let options = Options {
@@ -273,5 +274,5 @@ fn cooks_membrane_through_world_matches_the_linear_solve() {
     println!(
         "Cook's membrane hex8 8x8 free faces: World static solve {through_world:.8} ({steps} steps), linear solve {linear:.8}, relative difference {diff:.2e}"
     );
-    assert!(diff < 1e-5, "{through_world} vs {linear}");
+    assert!(diff < 1e-6, "{through_world} vs {linear}");
 }
