@@ -173,6 +173,45 @@ fn holds_rigidly(points: &[Point3<f64>]) -> bool {
     off >= 1e-3
 }
 
+/// Labels of the pieces of elements joined through shared faces (three or more shared
+/// nodes), numbered in order of first appearance. Elements that meet at one node or one edge
+/// are hinged to each other, not joined.
+fn face_connected_pieces(node_count: usize, cells: &[&[u32]]) -> Vec<usize> {
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut node_cells: Vec<Vec<usize>> = vec![Vec::new(); node_count];
+    for (c, cell) in cells.iter().enumerate() {
+        for &n in *cell {
+            node_cells[n as usize].push(c);
+        }
+    }
+    let mut parent: Vec<usize> = (0..cells.len()).collect();
+    for around in &node_cells {
+        for (i, &a) in around.iter().enumerate() {
+            for &b in &around[i + 1..] {
+                let shared = cells[a].iter().filter(|n| cells[b].contains(n)).count();
+                if shared >= 3 {
+                    let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                    parent[rb] = ra;
+                }
+            }
+        }
+    }
+    let mut label = std::collections::HashMap::new();
+    (0..cells.len())
+        .map(|c| {
+            let root = find(&mut parent, c);
+            let next = label.len();
+            *label.entry(root).or_insert(next)
+        })
+        .collect()
+}
+
 /// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
 pub fn quaternion_of(m: &[[f64; 3]; 3]) -> [f64; 4] {
     let m = Matrix3::from_fn(|r, c| m[r][c]);
@@ -377,11 +416,13 @@ pub fn assemble(
         );
     }
 
-    // FE bodies: their connected pieces (elements sharing nodes); a piece that soft
-    // constraints do not hold at three non-collinear nodes would fall, or swing about the
-    // one or two points that hold it (tumbling fragments of an extrusion turned their
-    // elements' rotations by up to 90 degrees a step), so it is left out (`dropped_pieces`),
-    // its nodes and elements renumbered away.
+    // FE bodies: their pieces (elements joined through faces); a piece held at fewer than
+    // three non-collinear nodes — by soft constraints or by nodes it shares with held pieces
+    // — would fall, or swing about the one or two points that hold it (one- and two-point-
+    // held fragments of an extrusion turned their elements by up to 90 degrees a step; a
+    // hexahedron hanging from one edge of the phantom's sternocleidomastoid fell 10 cm in
+    // 10 steps), so it is left out (`dropped_pieces`), its nodes and elements renumbered
+    // away.
     let mut fe_bodies = Vec::with_capacity(art.volumes.len());
     let mut fe_maps = Vec::with_capacity(art.volumes.len());
     for v in &art.volumes {
@@ -391,14 +432,24 @@ pub fn assemble(
             .iter()
             .map(|c| &c.nodes[..c.kind.node_count()])
             .collect();
-        let piece = nape_format::connected_pieces(v.mesh.nodes.len(), &cells);
+        let piece = face_connected_pieces(v.mesh.nodes.len(), &cells);
         let pieces = piece.iter().max().map_or(0, |m| m + 1);
-        let mut node_piece = vec![usize::MAX; v.mesh.nodes.len()];
+        let mut piece_nodes: Vec<Vec<u32>> = vec![Vec::new(); pieces];
+        let mut node_pieces: Vec<Vec<usize>> = vec![Vec::new(); v.mesh.nodes.len()];
         for (c, cell) in cells.iter().enumerate() {
             for &n in *cell {
-                node_piece[n as usize] = piece[c];
+                piece_nodes[piece[c]].push(n);
+                node_pieces[n as usize].push(piece[c]);
             }
         }
+        piece_nodes.iter_mut().for_each(|n| {
+            n.sort_unstable();
+            n.dedup();
+        });
+        node_pieces.iter_mut().for_each(|p| {
+            p.sort_unstable();
+            p.dedup();
+        });
         let mut components = vec![
             Component {
                 elements: 0,
@@ -409,22 +460,48 @@ pub fn assemble(
         for &p in &piece {
             components[p].elements += 1;
         }
-        let mut holds: Vec<Vec<Point3<f64>>> = vec![Vec::new(); pieces];
+        let mut constrained = vec![false; v.mesh.nodes.len()];
         for c in art
             .constraints
             .constraints
             .iter()
             .filter(|c| c.muscle == v.name)
         {
-            if let Some(&p) = node_piece
-                .get(c.node as usize)
-                .filter(|&&p| p != usize::MAX)
+            if let Some(slot) = constrained.get_mut(c.node as usize)
+                && !*slot
             {
-                components[p].constrained_nodes += 1;
-                holds[p].push(v.mesh.nodes[c.node as usize]);
+                *slot = true;
+                for &p in &node_pieces[c.node as usize] {
+                    components[p].constrained_nodes += 1;
+                }
             }
         }
-        let held: Vec<bool> = holds.iter().map(|h| holds_rigidly(h)).collect();
+        // Held: by soft constraints, or through nodes shared with held pieces, at three
+        // points off one line; repeated until nothing changes.
+        let mut held = vec![false; pieces];
+        loop {
+            let mut changed = false;
+            for p in 0..pieces {
+                if held[p] {
+                    continue;
+                }
+                let points: Vec<Point3<f64>> = piece_nodes[p]
+                    .iter()
+                    .filter(|&&n| {
+                        constrained[n as usize]
+                            || node_pieces[n as usize].iter().any(|&q| q != p && held[q])
+                    })
+                    .map(|&n| v.mesh.nodes[n as usize])
+                    .collect();
+                if holds_rigidly(&points) {
+                    held[p] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
         if !held.iter().any(|&h| h) {
             return Err(BakeError::Stale {
                 path: art.dir.join("bind/constraints.json"),
@@ -460,8 +537,8 @@ pub fn assemble(
                 pieces: dropped.len(),
                 elements: dropped.iter().map(|c| c.elements).sum(),
                 nodes: v.mesh.nodes.len() - kept_nodes.len(),
-                reason: "held by soft constraints at fewer than three non-collinear nodes: it \
-                         would fall or swing freely"
+                reason: "held at fewer than three non-collinear nodes (soft constraints or \
+                         nodes shared with held pieces): it would fall or swing freely"
                     .into(),
             });
         }
