@@ -1,0 +1,135 @@
+//! `nape-study <STUDY.toml> [--anatomy <DIR>] --out <DIR> [--quick]`: runs a study
+//! (docs/study.md) and writes `error_vs_runtime.csv`, `stability.csv`, `pareto_<scene>.png`
+//! and `summary.md` into the output directory.
+//!
+//! Exit codes: 0 the study ran and no stability case failed silently; 1 unusable input or a
+//! failed pipeline, bake or reference run (the message names the file or scene); 2 wrong
+//! usage; 3 the study ran and wrote its outputs, but a stability case went non-finite or
+//! unbounded without the runtime reporting it (listed in `summary.md`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use nape_study::config::Study;
+use nape_study::stability::Verdict;
+use nape_study::{StudyError, models, output, stability, sweep};
+
+/// Measure nape's settings: error against run time, and stability on extreme cases.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    /// The study file (pipelines/studies/*.toml).
+    study: PathBuf,
+    /// Anatomy directory, passed to `nape run` (replaces the pipeline's `[anatomy] dir`).
+    #[arg(long)]
+    anatomy: Option<PathBuf>,
+    /// Output directory; the pipeline's artifacts go to `<OUT>/pipeline/`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Apply the study's `[quick]` table (fewer scenes, steps and settings).
+    #[arg(long)]
+    quick: bool,
+}
+
+fn machine() -> String {
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "unknown".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cores} cores, load average {load} when the study started")
+}
+
+fn run(args: &Args) -> Result<bool, StudyError> {
+    let study = Study::load(&args.study, args.quick)?;
+    let machine = machine();
+    std::fs::create_dir_all(&args.out).map_err(|e| StudyError::Output {
+        path: args.out.clone(),
+        message: e.to_string(),
+    })?;
+    let progress = indicatif::MultiProgress::new();
+    let spinner = progress.add(indicatif::ProgressBar::new_spinner());
+    spinner.set_message(format!("nape run {}", study.pipeline.display()));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    let artifacts = models::run_pipeline(
+        &study.pipeline,
+        &args.out.join("pipeline"),
+        args.anatomy.as_deref(),
+    )?;
+    spinner.set_message("baking");
+    let full = if study.pruning.contains(&false) {
+        Some(models::bake_full(&study.pipeline, &artifacts)?)
+    } else {
+        None
+    };
+    let mut scene_models = Vec::new();
+    for (name, file) in &study.scenes {
+        scene_models.push(models::bake_scene(
+            &study.pipeline,
+            &artifacts,
+            name,
+            file,
+            full.as_ref(),
+        )?);
+    }
+    spinner.finish_and_clear();
+    let mut rows = Vec::new();
+    for m in &scene_models {
+        rows.extend(sweep::run_scene(
+            &study,
+            &m.scene,
+            &m.pruned,
+            m.full.as_ref(),
+            &progress,
+        )?);
+    }
+    let base = &scene_models
+        .first()
+        .ok_or_else(|| StudyError::Study {
+            path: study.path.clone(),
+            message: "no scene to build the stability grid on".into(),
+        })?
+        .pruned;
+    let outcomes = stability::run_grid(
+        base,
+        study.stability_duration,
+        study.energy_bound,
+        &progress,
+    );
+    let files = output::write_all(&args.out, &study, &rows, &outcomes, &machine)?;
+    for f in files {
+        eprintln!("nape-study: wrote {}", f.display());
+    }
+    let silent: Vec<_> = outcomes
+        .iter()
+        .filter(|o| o.verdict == Verdict::Silent)
+        .collect();
+    for o in &silent {
+        eprintln!(
+            "nape-study: SILENT FAILURE {} / {}: {}",
+            o.case.name,
+            o.integrator.name(),
+            o.explanation(study.energy_bound)
+        );
+    }
+    Ok(silent.is_empty())
+}
+
+fn main() -> ExitCode {
+    let args = match Args::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match run(&args) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(3),
+        Err(e) => {
+            eprintln!("nape-study: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
