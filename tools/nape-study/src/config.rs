@@ -40,8 +40,8 @@ pub struct StudySection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ErrorSection {
-    /// Scenes: a name (`pipelines/scenes/<name>.toml`, beside the pipeline's directory) or a
-    /// path ending in `.toml`.
+    /// Scenes: a name (`../scenes/<name>.toml` from the study file: `pipelines/scenes/`) or
+    /// a path ending in `.toml` (relative to the study file).
     pub scenes: Vec<String>,
     /// Simulated time per run, s (replaces the scene's duration).
     pub duration: f64,
@@ -245,11 +245,7 @@ impl Study {
             error.pruning = q.pruning.unwrap_or(error.pruning);
             stability_duration = q.stability_duration.unwrap_or(stability_duration);
         }
-        let scenes_dir = pipeline
-            .parent()
-            .and_then(Path::parent)
-            .unwrap_or(Path::new("."))
-            .join("scenes");
+        let scenes_dir = base.join("../scenes");
         let scenes = error
             .scenes
             .iter()
@@ -289,7 +285,7 @@ impl Study {
             return Err(bad("[error] rates and sample_rate must be positive".into()));
         }
         for &r in &error.rates {
-            if r == 0 || (s % r != 0 && r % s != 0) {
+            if r == 0 || !(s.is_multiple_of(r) || r.is_multiple_of(s)) {
                 return Err(bad(format!(
                     "[error] rate {r} must divide the sample rate {s} or be a multiple of it"
                 )));

@@ -321,10 +321,14 @@ fn add_scaled(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
 }
 
+/// An element picked for a sliver or an inversion: its kind, its nodes, and each top node
+/// with the point under it.
+type Picked = (ElementKind, Vec<usize>, Vec<(usize, [f64; 3])>);
+
 /// The first element of FE body 0 as (kind, node indices) with its "top" nodes paired with
 /// the "bottom" points they stand over: a hex's top face over its bottom face, a wedge's top
 /// triangle over its bottom one, a tet's apex over its base's centroid.
-fn first_element(model: &Model) -> Option<(ElementKind, Vec<usize>, Vec<(usize, [f64; 3])>)> {
+fn first_element(model: &Model) -> Option<Picked> {
     let body = model.fe_bodies.first()?;
     let kind = *body.element_kinds.first()?;
     let nodes: Vec<usize> = body.connectivity[..kind.nodes()]

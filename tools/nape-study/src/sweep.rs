@@ -189,7 +189,7 @@ fn simulate(
     let mut samples = Samples::new();
     let mut skin = Vec::new();
     let mut record = |world: &World, i: u64, samples: &mut Samples| {
-        if (i * s) % rate == 0 {
+        if (i * s).is_multiple_of(rate) {
             world.skin_positions(&mut skin);
             samples.insert(i * s / rate, (skin.clone(), fe_flat(world, model)));
         }
