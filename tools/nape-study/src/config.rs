@@ -48,7 +48,8 @@ pub struct ErrorSection {
     /// Time steps as steps per second (30 is dt = 1/30 s). Each must divide the sample rate
     /// or be divisible by it.
     pub rates: Vec<u32>,
-    /// Samples per second at which errors are measured (the default 60).
+    /// Samples per second at which errors are measured (the default 60; the coarsest rate
+    /// when that is coarser, so that every setting is compared at the same times).
     #[serde(default = "default_sample_rate")]
     pub sample_rate: u32,
     /// Integrators: `backward-euler`, `newmark`.
@@ -223,6 +224,15 @@ pub struct Study {
 }
 
 impl Study {
+    /// Samples per second at which every setting is compared: the sample rate, or the
+    /// coarsest swept rate when that is coarser (so that every setting is measured at the same
+    /// times).
+    pub fn common_sample_rate(&self) -> u32 {
+        self.rates
+            .first()
+            .map_or(self.sample_rate, |&r| r.min(self.sample_rate))
+    }
+
     /// Reads and checks a study file; `quick` applies its `[quick]` table.
     pub fn load(path: &Path, quick: bool) -> Result<Study, StudyError> {
         let bad = |message: String| StudyError::Study {

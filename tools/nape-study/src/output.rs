@@ -219,6 +219,10 @@ pub fn pareto_png(scene: &str, rows: &[Row]) -> Result<Vec<u8>, String> {
             .x_desc("wall ms per simulated second")
             .y_desc("RMS skin error, mm")
             .label_style(("sans-serif", 14))
+            .x_labels(8)
+            .y_labels(10)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.3}"))
             .draw()
             .map_err(|e| e.to_string())?;
         for (integrator, color) in [
@@ -266,6 +270,7 @@ pub fn pareto_png(scene: &str, rows: &[Row]) -> Result<Vec<u8>, String> {
             .legend(|(x, y)| Circle::new((x, y), 6, BLACK.stroke_width(2)));
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .border_style(BLACK)
             .background_style(WHITE.mix(0.9))
             .label_font(("sans-serif", 14))
@@ -386,7 +391,7 @@ pub fn summary(study: &Study, rows: &[Row], outcomes: &[Outcome], machine: &str)
          from `/proc/thread-self/schedstat`).\n",
         study.path.display(),
         if study.quick { " with `--quick`" } else { "" },
-        study.sample_rate,
+        study.common_sample_rate(),
         study.duration
     );
     s.push_str("## Error against run time\n\n");

@@ -342,7 +342,7 @@ pub fn run_scene(
         ref_model,
         &reference_setting,
         steps_of(reference_setting.rate),
-        study.sample_rate,
+        study.common_sample_rate(),
         &what,
         &steps_bar,
     )?;
@@ -399,7 +399,7 @@ pub fn run_scene(
             model,
             &setting,
             planned,
-            study.sample_rate,
+            study.common_sample_rate(),
             &what,
             &steps_bar,
         )?;
