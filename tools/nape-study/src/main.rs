@@ -97,7 +97,14 @@ fn run(args: &Args) -> Result<bool, StudyError> {
         study.energy_bound,
         &progress,
     );
-    let files = output::write_all(&args.out, &study, &rows, &outcomes, &machine)?;
+    let files = output::write_all(
+        &args.out,
+        &study,
+        &rows,
+        &outcomes,
+        &machine,
+        &base.provenance.attribution,
+    )?;
     for f in files {
         eprintln!("nape-study: wrote {}", f.display());
     }

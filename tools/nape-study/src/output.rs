@@ -382,8 +382,17 @@ fn default_verdict(rows: &[&Row]) -> String {
 }
 
 /// `summary.md`.
-pub fn summary(study: &Study, rows: &[Row], outcomes: &[Outcome], machine: &str) -> String {
+pub fn summary(
+    study: &Study,
+    rows: &[Row],
+    outcomes: &[Outcome],
+    machine: &str,
+    attribution: &str,
+) -> String {
     let mut s = format!("# nape-study: {}\n\n{}\n\n", study.name, study.description);
+    if !attribution.is_empty() {
+        let _ = writeln!(s, "Source data: {attribution}\n");
+    }
     let _ = writeln!(
         s,
         "Study file `{}`{}; {machine}. Errors: simulated skin vertices and FE nodes against the \
@@ -483,13 +492,15 @@ pub fn summary(study: &Study, rows: &[Row], outcomes: &[Outcome], machine: &str)
     s
 }
 
-/// Writes every output into `out`; returns the files written.
+/// Writes every output into `out`; returns the files written. `attribution` is the source
+/// data's attribution (the models' provenance), repeated in `summary.md`.
 pub fn write_all(
     out: &Path,
     study: &Study,
     rows: &[Row],
     outcomes: &[Outcome],
     machine: &str,
+    attribution: &str,
 ) -> Result<Vec<PathBuf>, StudyError> {
     let mut files = Vec::new();
     let mut put = |name: String, bytes: &[u8]| -> Result<(), StudyError> {
@@ -512,7 +523,7 @@ pub fn write_all(
     }
     put(
         "summary.md".into(),
-        summary(study, rows, outcomes, machine).as_bytes(),
+        summary(study, rows, outcomes, machine, attribution).as_bytes(),
     )?;
     Ok(files)
 }
