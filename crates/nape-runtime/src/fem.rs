@@ -401,18 +401,27 @@ fn svd3(f: &Matrix3<f64>) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>, usize) {
     let mut u = Matrix3::identity();
     for (p, q) in [(0, 1), (0, 2), (1, 2)] {
         let (x, y) = (b[(p, p)], b[(q, p)]);
-        let r = x.hypot(y);
+        // `hypot` guards against overflow that entries of a deformation gradient below
+        // 1e150 cannot reach; it cost 2 % of a step.
+        let r = if x.abs().max(y.abs()) < 1e150 {
+            (x * x + y * y).sqrt()
+        } else {
+            x.hypot(y)
+        };
         if r == 0.0 {
             continue;
         }
         let (c, s) = (x / r, y / r);
-        let mut g = Matrix3::identity();
-        g[(p, p)] = c;
-        g[(q, q)] = c;
-        g[(p, q)] = s;
-        g[(q, p)] = -s;
-        b = g * b;
-        u *= g.transpose();
+        // b ← G b and u ← u Gᵀ for the Givens rotation G in the (p, q) plane: only rows
+        // p, q of b and columns p, q of u change.
+        for k in 0..3 {
+            let (bp, bq) = (b[(p, k)], b[(q, k)]);
+            b[(p, k)] = c * bp + s * bq;
+            b[(q, k)] = c * bq - s * bp;
+            let (up, uq) = (u[(k, p)], u[(k, q)]);
+            u[(k, p)] = c * up + s * uq;
+            u[(k, q)] = c * uq - s * up;
+        }
     }
     (u, Vector3::new(b[(0, 0)], b[(1, 1)], b[(2, 2)]), v, sweeps)
 }

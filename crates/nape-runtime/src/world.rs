@@ -2635,17 +2635,14 @@ fn fe_chunk<A: Adder>(
     mut out: FeOut<'_>,
     eval: &mut ElementEval,
 ) -> (usize, f64) {
-    let tangent = if asm.is_some() {
-        Tangent::Warped
-    } else {
-        Tangent::None
-    };
     let mut inverted = 0;
     let mut potential = 0.0;
     let mut xs = [Point3::origin(); fem::MAX_NODES];
     let mut vs = [Vector3::zeros(); fem::MAX_NODES];
     let mut damp = [Vector3::zeros(); fem::MAX_NODES];
-    let mut cblk = [Matrix3::zeros(); fem::MAX_NODES * fem::MAX_NODES];
+    // Velocities and the `K δ` term's displacements in the element's rotated frame.
+    let mut rv = [Vector3::zeros(); fem::MAX_NODES];
+    let mut rd = [Vector3::zeros(); fem::MAX_NODES];
     for e in elements {
         let n = e.element.kind().node_count();
         for k in 0..n {
@@ -2653,27 +2650,49 @@ fn fe_chunk<A: Adder>(
             xs[k] = Point3::from(x[i]);
             vs[k] = v[i];
         }
-        e.element.corotated(&xs[..n], tangent, eval);
+        // Forces and rotation only: the tangent `R K Rᵀ` is applied and assembled below in
+        // the rotated frame, lower blocks only (it is symmetric).
+        e.element.corotated(&xs[..n], Tangent::None, eval);
         if eval.inverted() {
             inverted += 1;
         }
         let rot = eval.polar.rotation;
+        let rt = rot.transpose();
         if let Some(r) = out.node_rot.as_deref_mut() {
             for k in 0..n {
                 r[e.nodes[k] as usize] += rot;
             }
         }
         if asm.is_some() {
-            // β R K Rᵀ: the warped tangent is R K Rᵀ already (α M is per particle).
+            // Rayleigh β R K Rᵀ v (α M is per particle), and R K Rᵀ δ, as R Σ K (Rᵀ ·).
             let beta = e.rayleigh.beta;
-            for i in 0..n {
-                let mut f = Vector3::zeros();
-                for j in 0..n {
-                    let c = eval.tangent[i * n + j] * beta;
-                    f -= c * vs[j];
-                    cblk[i * n + j] = c;
+            for k in 0..n {
+                rv[k] = rt * vs[k];
+            }
+            if let Some(dl) = delta {
+                for k in 0..n {
+                    let d = 3 * e.nodes[k] as usize;
+                    rd[k] = rt * Vector3::new(dl[d], dl[d + 1], dl[d + 2]);
                 }
-                damp[i] = f;
+            }
+            for i in 0..n {
+                let mut kv = Vector3::zeros();
+                let mut kd = Vector3::zeros();
+                for j in 0..n {
+                    let kij = e.element.stiffness_block(i, j);
+                    kv += kij * rv[j];
+                    if delta.is_some() {
+                        kd += kij * rd[j];
+                    }
+                }
+                damp[i] = -(rot * kv) * beta;
+                if delta.is_some() {
+                    let di = 3 * e.nodes[i] as usize;
+                    let kd = rot * kd;
+                    for c in 0..3 {
+                        out.kd[di + c] += kd[c];
+                    }
+                }
             }
         } else {
             let rayleigh = Rayleigh {
@@ -2685,7 +2704,6 @@ fn fe_chunk<A: Adder>(
         }
         if energy {
             let rest = e.element.rest_positions();
-            let rt = rot.transpose();
             for k in 0..n {
                 let y = rt * xs[k].coords - rest[k];
                 potential += 0.5 * y.dot(&(-(rt * eval.forces[k])));
@@ -2698,26 +2716,14 @@ fn fe_chunk<A: Adder>(
                 out.force[d + c] += f[c];
             }
         }
-        if let Some(dl) = delta {
-            for i in 0..n {
-                let di = 3 * e.nodes[i] as usize;
-                let mut acc = Vector3::zeros();
-                for j in 0..n {
-                    let dj = 3 * e.nodes[j] as usize;
-                    acc += eval.tangent[i * n + j] * Vector3::new(dl[dj], dl[dj + 1], dl[dj + 2]);
-                }
-                for c in 0..3 {
-                    out.kd[di + c] += acc[c];
-                }
-            }
-        }
         if let Some((a, hth)) = asm.as_mut() {
-            let (h1, h2) = (*hth, *hth * *hth);
+            // h² K + h β K, rotated: (h² + h β) R K Rᵀ.
+            let scale = *hth * *hth + *hth * e.rayleigh.beta;
             for i in 0..n {
                 let di = 3 * e.nodes[i] as usize;
                 for j in 0..=i {
                     let dj = 3 * e.nodes[j] as usize;
-                    let blk = eval.tangent[i * n + j] * h2 + cblk[i * n + j] * h1;
+                    let blk = rot * (e.element.stiffness_block(i, j) * rt) * scale;
                     if i == j {
                         for r in 0..3 {
                             for c in 0..=r {
