@@ -887,6 +887,27 @@ mod tests {
     }
 
     #[test]
+    fn a_sheet_thinner_than_the_target_length_stays_a_closed_uncrossed_solid() {
+        // 2 mm thick, remeshed at 5 mm: edges across the thickness cannot be collapsed or
+        // flipped through the other side.
+        let mut mesh = SurfaceMesh::cuboid(
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(0.06, 0.03, 0.002),
+            "sheet",
+        );
+        let r = remesh(&mut mesh, &target(0.005));
+        assert!(r.closed && r.manifold, "{r:?}");
+        assert_eq!(
+            (r.self_intersections, r.feature_edges, r.corners),
+            (0, 12, 8),
+            "{r:?}"
+        );
+        assert!(r.volume_change.abs() < 1e-9, "{r:?}");
+        assert!(count_self_intersections(&mesh) == 0);
+        assert!(r.triangles_after > 100, "{r:?}");
+    }
+
+    #[test]
     fn a_sphere_is_resampled_onto_itself() {
         let mut mesh = SurfaceMesh::icosphere(Point::origin(), 0.05, 1, "ball");
         let r = remesh(&mut mesh, &target(0.008));
