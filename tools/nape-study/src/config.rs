@@ -358,3 +358,42 @@ impl Study {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quick_toml() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines/studies/quick.toml")
+    }
+
+    #[test]
+    fn quick_overrides_apply() {
+        let full = Study::load(&quick_toml(), false).expect("quick.toml loads");
+        let quick = Study::load(&quick_toml(), true).expect("quick.toml loads with --quick");
+        assert_eq!(full.rates, [30, 60, 120, 240]);
+        assert_eq!(quick.rates, [30, 60, 120]);
+        assert_eq!(quick.newton_iterations, [0, 1]);
+        assert_eq!(quick.solvers, [SolverChoice::Direct]);
+        assert!((quick.duration - 0.2).abs() < 1e-12);
+        assert_eq!(quick.common_sample_rate(), 30);
+        assert_eq!(quick.scenes[0].0, "jaw-open");
+        assert!(quick.scenes[0].1.is_file());
+    }
+
+    #[test]
+    fn a_rate_off_the_sample_grid_is_refused_with_the_file_named() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let text = std::fs::read_to_string(quick_toml())
+            .expect("quick.toml")
+            .replace("rates = [30, 60, 120, 240]", "rates = [45]")
+            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]");
+        let study = dir.path().join("odd.toml");
+        std::fs::write(&study, text).expect("write");
+        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+        let err = Study::load(&study, false).expect_err("45 does not divide 60");
+        let msg = err.to_string();
+        assert!(msg.contains("odd.toml") && msg.contains("rate 45"), "{msg}");
+    }
+}

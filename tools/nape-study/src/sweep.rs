@@ -450,3 +450,60 @@ pub fn mark_front(rows: &mut [Row]) {
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(rate: u32, wall: f64, rms: Option<f64>) -> Row {
+        Row {
+            scene: "s".into(),
+            setting: Setting {
+                rate,
+                integrator: IntegratorChoice::BackwardEuler,
+                newton_iterations: 0,
+                newton_tolerance: 1e-7,
+                solver: SolverChoice::Direct,
+                pruned: true,
+            },
+            reference: false,
+            steps: 1,
+            steps_planned: 1,
+            failure: rms.is_none().then(|| "step 1: failed".to_string()),
+            skin_mm: rms.map(|e| (e, e)),
+            fe_mm: rms.map(|e| (e, e)),
+            relative_skin: rms,
+            wall_ms_per_sim_s: wall,
+            cpu_ms_per_sim_s: None,
+            factorizations: 1,
+            compared: (1, 1),
+            on_front: false,
+        }
+    }
+
+    #[test]
+    fn front_keeps_only_undominated_completed_rows() {
+        let mut rows = vec![
+            row(30, 100.0, Some(0.5)),
+            row(60, 200.0, Some(0.3)),
+            row(90, 250.0, Some(0.4)), // slower and worse than the 60
+            row(120, 400.0, Some(0.1)),
+            row(240, 50.0, None),       // failed: never on the front
+            row(480, 400.0, Some(0.1)), // ties the 120: neither beats the other
+        ];
+        let mut reference = row(3840, 10.0, Some(0.0));
+        reference.reference = true;
+        rows.push(reference);
+        mark_front(&mut rows);
+        let front: Vec<bool> = rows.iter().map(|r| r.on_front).collect();
+        assert_eq!(front, [true, true, false, true, false, true, false]);
+    }
+
+    #[test]
+    fn default_setting_and_labels() {
+        let r = row(60, 1.0, Some(1.0));
+        assert!(r.setting.is_default());
+        assert_eq!(r.setting.label(), "be-60hz-n0-direct-pruned");
+        assert!(!row(30, 1.0, Some(1.0)).setting.is_default());
+    }
+}
