@@ -324,10 +324,34 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         "steps 0, 10, 20, 30: {pvd}"
     );
 
-    // The trapezoidal rule (Newmark), which inverts FE elements on the phantom after 17 steps
-    // (docs/simulation.md): the runtime fails the simulations; the pipeline still finishes
-    // with the report, which shows each failure, and exits with 3.
-    quick_pipeline(pipelines.path(), 10, "integrator = \"newmark\"");
+    // A scene the runtime must fail: jaw-open under 20,000 m/s² of gravity, where a free
+    // skin vertex gains 333 m/s in the first step, beyond the runtime's 100 m/s speed limit
+    // (the trapezoidal rule used to serve here, but since the bake leaves out the loosely
+    // held fragments it no longer fails reliably). The pipeline still finishes with the
+    // report, which shows the failure, and exits with 3.
+    let crash = pipelines.path().join("crash");
+    std::fs::create_dir_all(&crash).unwrap();
+    let jaw = std::fs::read_to_string(workspace_root().join("pipelines/scenes/jaw-open.toml"))
+        .unwrap()
+        .replacen("\nduration = ", "\ngravity = \"2e4 m/s2\"\nduration = ", 1);
+    assert!(jaw.contains("gravity = \"2e4 m/s2\""));
+    std::fs::write(crash.join("jaw-open.toml"), jaw).unwrap();
+    let text = std::fs::read_to_string(quick_pipeline(pipelines.path(), 10, "")).unwrap();
+    let root_jaw = format!(
+        "\"{}\"",
+        workspace_root()
+            .join("pipelines/scenes/jaw-open.toml")
+            .display()
+    );
+    assert!(text.contains(&root_jaw));
+    std::fs::write(
+        &pipeline,
+        text.replace(
+            &root_jaw,
+            &format!("\"{}\"", crash.join("jaw-open.toml").display()),
+        ),
+    )
+    .unwrap();
     let fourth = run();
     let log4 = String::from_utf8_lossy(&fourth.stdout).into_owned()
         + &String::from_utf8_lossy(&fourth.stderr);
@@ -353,10 +377,7 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         );
         assert!(report.join(format!("{scene}-frames.png")).is_file());
     }
-    assert!(
-        failed > 0,
-        "dt = 0.25 s with Newmark failed nothing: {log4}"
-    );
+    assert_eq!(failed, 1, "only the crash scene fails: {log4}");
     assert_eq!(fourth.status.code(), Some(3), "{log4}");
     assert!(log4.contains("report: running"), "{log4}");
 }
