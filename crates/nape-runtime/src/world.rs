@@ -1239,7 +1239,9 @@ impl World {
         self.x.len()
     }
 
-    /// Particle positions, m.
+    /// Particle positions, m. The storage is allocated once in [`World::new`] and never
+    /// moves or changes length for the world's life (steps overwrite it in place), so a
+    /// frontend may keep a view of it between steps (nape-py's zero-copy arrays do).
     pub fn particle_positions(&self) -> &[Vector3<f64>] {
         &self.x
     }
@@ -1249,7 +1251,8 @@ impl World {
         &self.v
     }
 
-    /// Node positions of FE body `fe_body`, m.
+    /// Node positions of FE body `fe_body`, m: a part of [`World::particle_positions`], with
+    /// the same lifetime guarantee. Panics if `fe_body` is out of range.
     pub fn fe_nodes(&self, fe_body: usize) -> &[Vector3<f64>] {
         &self.x[self.fe_node_offsets[fe_body]..self.fe_node_offsets[fe_body + 1]]
     }
