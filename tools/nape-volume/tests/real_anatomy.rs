@@ -240,21 +240,36 @@ fn the_cleaned_anatomy_meshes_every_muscle_near_the_papers_counts() {
             .unwrap()
             .contains("BodyParts3D")
     );
+    // The paper meshes "the trapezius" into 3,497 tetrahedra; BodyParts3D has a left and a
+    // right one, which pipelines/profiles/bodyparts3d.toml remeshes at 5 mm (about 1,760
+    // each): their sum is compared with the paper's count.
+    let mut trapezius = (0, 0);
     for b in bodies {
         let name = b["body"].as_str().unwrap();
         let paper = b["paper"]["elements"].as_i64().unwrap();
         let diff = b["difference_from_paper"].as_i64().unwrap();
         assert!(b["min_scaled_jacobian"].as_f64().unwrap() > 0.0, "{name}");
-        // Hexahedra within 10 % of the paper's count, tetrahedra within 5 %.
-        let tolerance = if b["method"] == "tet" { 20 } else { 10 };
-        assert!(
-            diff.abs() * tolerance <= paper,
-            "{name}: {} against the paper's {paper}",
-            b["elements"]
-        );
+        if b["method"] == "tet" {
+            trapezius.0 += b["elements"]["total"].as_i64().unwrap();
+            trapezius.1 = paper;
+        } else {
+            // Hexahedra within 10 % of the paper's count.
+            assert!(
+                diff.abs() * 10 <= paper,
+                "{name}: {} against the paper's {paper}",
+                b["elements"]
+            );
+        }
         let rep = report(&out.join(format!("{name}.json")));
         assert_eq!(rep["inverted_elements"], 0, "{name}");
     }
+    // Tetrahedra of both sides within 5 % of the paper's count.
+    assert!(
+        (trapezius.0 - trapezius.1).abs() * 20 <= trapezius.1,
+        "trapezius, both sides: {} tetrahedra against the paper's {}",
+        trapezius.0,
+        trapezius.1
+    );
     let manifest =
         nape_volume_tool::anatomy::VolumesManifest::load(&out.join("manifest.toml")).unwrap();
     assert_eq!(manifest.body.len(), 8);
