@@ -173,45 +173,6 @@ fn holds_rigidly(points: &[Point3<f64>]) -> bool {
     off >= 1e-3
 }
 
-/// Labels of the pieces of elements joined through shared faces (three or more shared
-/// nodes), numbered in order of first appearance. Elements that meet at one node or one edge
-/// are hinged to each other, not joined.
-fn face_connected_pieces(node_count: usize, cells: &[&[u32]]) -> Vec<usize> {
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    let mut node_cells: Vec<Vec<usize>> = vec![Vec::new(); node_count];
-    for (c, cell) in cells.iter().enumerate() {
-        for &n in *cell {
-            node_cells[n as usize].push(c);
-        }
-    }
-    let mut parent: Vec<usize> = (0..cells.len()).collect();
-    for around in &node_cells {
-        for (i, &a) in around.iter().enumerate() {
-            for &b in &around[i + 1..] {
-                let shared = cells[a].iter().filter(|n| cells[b].contains(n)).count();
-                if shared >= 3 {
-                    let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-                    parent[rb] = ra;
-                }
-            }
-        }
-    }
-    let mut label = std::collections::HashMap::new();
-    (0..cells.len())
-        .map(|c| {
-            let root = find(&mut parent, c);
-            let next = label.len();
-            *label.entry(root).or_insert(next)
-        })
-        .collect()
-}
-
 /// `[w, x, y, z]` of a rotation matrix, with `w ≥ 0`.
 pub fn quaternion_of(m: &[[f64; 3]; 3]) -> [f64; 4] {
     let m = Matrix3::from_fn(|r, c| m[r][c]);
@@ -432,7 +393,7 @@ pub fn assemble(
             .iter()
             .map(|c| &c.nodes[..c.kind.node_count()])
             .collect();
-        let piece = face_connected_pieces(v.mesh.nodes.len(), &cells);
+        let piece = nape_format::face_connected_pieces(v.mesh.nodes.len(), &cells);
         let pieces = piece.iter().max().map_or(0, |m| m + 1);
         let mut piece_nodes: Vec<Vec<u32>> = vec![Vec::new(); pieces];
         let mut node_pieces: Vec<Vec<usize>> = vec![Vec::new(); v.mesh.nodes.len()];

@@ -371,13 +371,6 @@ pub struct FeBody {
 /// share nodes: per element, the number of its piece, pieces numbered in order of their first
 /// element.
 pub fn connected_pieces(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
     let mut parent: Vec<usize> = (0..node_count).collect();
     for e in elements.iter().filter(|e| !e.is_empty()) {
         let r = find(&mut parent, e[0] as usize);
@@ -386,15 +379,59 @@ pub fn connected_pieces(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
             parent[q] = r;
         }
     }
+    label(elements.len(), |e| {
+        elements[e]
+            .first()
+            .map_or(usize::MAX, |&n| find(&mut parent, n as usize))
+    })
+}
+
+/// Like [`connected_pieces`], but elements are joined only through shared faces (three or
+/// more shared nodes): elements that meet at one node or one edge are hinged to each other,
+/// not joined.
+pub fn face_connected_pieces(node_count: usize, elements: &[&[u32]]) -> Vec<usize> {
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); node_count];
+    for (e, nodes) in elements.iter().enumerate() {
+        for &n in *nodes {
+            around[n as usize].push(e);
+        }
+    }
+    let mut parent: Vec<usize> = (0..elements.len()).collect();
+    for at_node in &around {
+        for (i, &a) in at_node.iter().enumerate() {
+            for &b in &at_node[i + 1..] {
+                if elements[a]
+                    .iter()
+                    .filter(|n| elements[b].contains(n))
+                    .count()
+                    >= 3
+                {
+                    let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                    parent[rb] = ra;
+                }
+            }
+        }
+    }
+    label(elements.len(), |e| find(&mut parent, e))
+}
+
+/// The root of `x` in a union-find forest, halving paths on the way.
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+/// Numbers the roots `root(e)` of elements `0..count` in order of first appearance.
+fn label(count: usize, mut root: impl FnMut(usize) -> usize) -> Vec<usize> {
     let mut label = std::collections::HashMap::new();
-    elements
-        .iter()
+    (0..count)
         .map(|e| {
-            let root = e
-                .first()
-                .map_or(usize::MAX, |&n| find(&mut parent, n as usize));
+            let r = root(e);
             let next = label.len();
-            *label.entry(root).or_insert(next)
+            *label.entry(r).or_insert(next)
         })
         .collect()
 }
@@ -561,4 +598,23 @@ pub struct Scene {
     pub joint_tracks: Vec<JointTrack>,
     /// Actuator activations, at most one track per actuator, in increasing actuator order.
     pub activation_tracks: Vec<ActivationTrack>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pieces_join_through_nodes_or_only_through_faces() {
+        // Hexahedra 0 and 1 share a face (4 nodes), 1 and 2 an edge (2 nodes), 2 and 3
+        // nothing.
+        let hexes: [&[u32]; 4] = [
+            &[0, 1, 2, 3, 4, 5, 6, 7],
+            &[1, 8, 9, 2, 5, 10, 11, 6],
+            &[9, 12, 13, 14, 11, 15, 16, 17],
+            &[20, 21, 22, 23, 24, 25, 26, 27],
+        ];
+        assert_eq!(connected_pieces(28, &hexes), vec![0, 0, 0, 1]);
+        assert_eq!(face_connected_pieces(28, &hexes), vec![0, 0, 1, 2]);
+    }
 }

@@ -457,26 +457,16 @@ impl Canvas {
             return 0;
         }
         let (w, h) = (self.image.width as f64, self.image.height as f64);
-        let x0 = p
-            .iter()
-            .map(|q| q[0])
-            .fold(f64::INFINITY, f64::min)
-            .max(0.0);
-        let x1 = p
-            .iter()
-            .map(|q| q[0])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .min(w);
-        let y0 = p
-            .iter()
-            .map(|q| q[1])
-            .fold(f64::INFINITY, f64::min)
-            .max(0.0);
-        let y1 = p
-            .iter()
-            .map(|q| q[1])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .min(h);
+        // The triangle's bounding box along axis `a`, clipped to [0, limit].
+        let span = |a: usize, limit: f64| {
+            let (lo, hi) = p
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                    (lo.min(q[a]), hi.max(q[a]))
+                });
+            (lo.max(0.0), hi.min(limit))
+        };
+        let ((x0, x1), (y0, y1)) = (span(0, w), span(1, h));
         if x0 >= x1 || y0 >= y1 {
             return 0;
         }

@@ -35,6 +35,28 @@ impl Rng {
     }
 }
 
+/// The local faces of a kind, node lists in VTK local numbering.
+pub fn local_faces(kind: ElementKind) -> &'static [&'static [usize]] {
+    match kind {
+        ElementKind::Tet4 => &[&[0, 1, 2], &[0, 1, 3], &[1, 2, 3], &[0, 2, 3]],
+        ElementKind::Wedge6 => &[
+            &[0, 1, 2],
+            &[3, 4, 5],
+            &[0, 1, 4, 3],
+            &[1, 2, 5, 4],
+            &[2, 0, 3, 5],
+        ],
+        ElementKind::Hex8 => &[
+            &[0, 1, 2, 3],
+            &[4, 5, 6, 7],
+            &[0, 1, 5, 4],
+            &[1, 2, 6, 5],
+            &[2, 3, 7, 6],
+            &[3, 0, 4, 7],
+        ],
+    }
+}
+
 fn signed_volume(p: &[Point3<f64>]) -> f64 {
     (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0]))
 }
@@ -129,24 +151,7 @@ impl Mesh {
     /// Boundary faces (node lists) with their outward unit normal and area: faces used by one
     /// cell only.
     pub fn boundary_faces(&self) -> Vec<(Vec<usize>, Vector3<f64>, f64)> {
-        let local: &[&[usize]] = match self.kind {
-            ElementKind::Tet4 => &[&[0, 1, 2], &[0, 1, 3], &[1, 2, 3], &[0, 2, 3]],
-            ElementKind::Wedge6 => &[
-                &[0, 1, 2],
-                &[3, 4, 5],
-                &[0, 1, 4, 3],
-                &[1, 2, 5, 4],
-                &[2, 0, 3, 5],
-            ],
-            ElementKind::Hex8 => &[
-                &[0, 1, 2, 3],
-                &[4, 5, 6, 7],
-                &[0, 1, 5, 4],
-                &[1, 2, 6, 5],
-                &[2, 3, 7, 6],
-                &[3, 0, 4, 7],
-            ],
-        };
+        let local = local_faces(self.kind);
         let mut count = std::collections::BTreeMap::<Vec<usize>, (usize, Vec<usize>, usize)>::new();
         for (ci, c) in self.cells.iter().enumerate() {
             for f in local {

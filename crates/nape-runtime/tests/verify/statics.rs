@@ -7,32 +7,12 @@ use nalgebra::{Point3, Vector3};
 use nape_format::{ElementKind as FormatKind, FeBody};
 use nape_runtime::fem::{Element, ElementKind, Material};
 
+use crate::common::local_faces;
+
 /// A mesh whose cells may be of different kinds (VTK node order).
 pub struct MixedMesh {
     pub nodes: Vec<Point3<f64>>,
     pub cells: Vec<(ElementKind, Vec<usize>)>,
-}
-
-/// The local faces of a kind, node lists in VTK local numbering.
-fn local_faces(kind: ElementKind) -> &'static [&'static [usize]] {
-    match kind {
-        ElementKind::Tet4 => &[&[0, 1, 2], &[0, 1, 3], &[1, 2, 3], &[0, 2, 3]],
-        ElementKind::Wedge6 => &[
-            &[0, 1, 2],
-            &[3, 4, 5],
-            &[0, 1, 4, 3],
-            &[1, 2, 5, 4],
-            &[2, 0, 3, 5],
-        ],
-        ElementKind::Hex8 => &[
-            &[0, 1, 2, 3],
-            &[4, 5, 6, 7],
-            &[0, 1, 5, 4],
-            &[1, 2, 6, 5],
-            &[2, 3, 7, 6],
-            &[3, 0, 4, 7],
-        ],
-    }
 }
 
 /// The 8 corners of lattice cell `(i, j, k)` in VTK hex order, given a node numbering.
