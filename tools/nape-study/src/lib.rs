@@ -10,12 +10,15 @@
 //!   and its wall and on-CPU time per simulated second;
 //! - [`stability`] is the grid of stiff and extreme cases built in memory on
 //!   `nape_format::sample::sample_model`, run with both integrators, with a verdict each;
-//! - [`output`] writes the CSV files, the Pareto plots and the Markdown summary.
+//! - [`output`] writes the CSV files, the Pareto plots and the Markdown summary;
+//! - [`peers`] is nape beside MuJoCo and the SOFA-style cantilever (a study file with a
+//!   `[peers]` table).
 
 pub mod config;
 pub mod measure;
 pub mod models;
 pub mod output;
+pub mod peers;
 pub mod stability;
 pub mod sweep;
 

@@ -42,8 +42,13 @@ fn machine() -> String {
 }
 
 fn run(args: &Args) -> Result<bool, StudyError> {
-    let study = Study::load(&args.study, args.quick)?;
     let machine = machine();
+    if nape_study::peers::config::is_peers_study(&args.study) {
+        let study = nape_study::peers::config::PeersStudy::load(&args.study, args.quick)?;
+        nape_study::peers::run(&study, args.anatomy.as_deref(), &args.out, &machine)?;
+        return Ok(true);
+    }
+    let study = Study::load(&args.study, args.quick)?;
     std::fs::create_dir_all(&args.out).map_err(|e| StudyError::Output {
         path: args.out.clone(),
         message: e.to_string(),
