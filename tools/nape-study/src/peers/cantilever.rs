@@ -89,9 +89,13 @@ pub fn model(beam: &Cantilever) -> (Model, Vec<usize>) {
                 node: n as u32,
             });
             model.anchors.push(Anchor::World { point: nodes[n] });
-            model
-                .springs
-                .push(SpringKind::Constraint, [a, a + 1], beam.pin_stiffness, 0.0, 0.0);
+            model.springs.push(
+                SpringKind::Constraint,
+                [a, a + 1],
+                beam.pin_stiffness,
+                0.0,
+                0.0,
+            );
         }
     }
     model.scene = Some(Scene {
@@ -125,10 +129,11 @@ pub fn run(beam: &Cantilever, bar: &indicatif::ProgressBar) -> Result<Vec<BeamRo
                     newton_iterations: newton,
                     ..Options::default()
                 };
-                let mut world = World::new(&model, options).map_err(|source| StudyError::Runtime {
-                    what: "the cantilever".into(),
-                    source,
-                })?;
+                let mut world =
+                    World::new(&model, options).map_err(|source| StudyError::Runtime {
+                        what: "the cantilever".into(),
+                        source,
+                    })?;
                 let (mut wall, mut cpu) = (0.0, Some(0.0));
                 let (mut steps, mut failure) = (0, None);
                 for k in 1..=beam.steps {
@@ -152,7 +157,11 @@ pub fn run(beam: &Cantilever, bar: &indicatif::ProgressBar) -> Result<Vec<BeamRo
                 rows.push(BeamRow {
                     setting: format!(
                         "{}-{}-n{newton}",
-                        if integrator == IntegratorChoice::BackwardEuler { "be" } else { "nm" },
+                        if integrator == IntegratorChoice::BackwardEuler {
+                            "be"
+                        } else {
+                            "nm"
+                        },
                         solver.name()
                     ),
                     integrator,

@@ -202,7 +202,10 @@ impl PeersStudy {
             ("peers.pin_stiffness", p.pin_stiffness),
             ("peers.energy_bound", p.energy_bound),
             ("peers.bisection.dt_min", p.bisection.dt_min),
-            ("peers.reference.newton_tolerance", p.reference.newton_tolerance),
+            (
+                "peers.reference.newton_tolerance",
+                p.reference.newton_tolerance,
+            ),
             ("cantilever.cell", c.cell),
             ("cantilever.youngs_modulus", c.youngs_modulus),
             ("cantilever.density", c.density),
@@ -221,11 +224,15 @@ impl PeersStudy {
             return Err(bad("peers.axis must be a non-zero vector".into()));
         }
         if p.nape_rates.is_empty() || p.mujoco_rates.is_empty() {
-            return Err(bad("peers.nape_rates and peers.mujoco_rates must not be empty".into()));
+            return Err(bad(
+                "peers.nape_rates and peers.mujoco_rates must not be empty".into(),
+            ));
         }
         let rates = p.nape_rates.iter().chain(&p.mujoco_rates);
         if p.sample_rate == 0 || p.reference.divisor == 0 || rates.clone().any(|&r| r == 0) {
-            return Err(bad("rates, sample_rate and reference.divisor must be positive".into()));
+            return Err(bad(
+                "rates, sample_rate and reference.divisor must be positive".into(),
+            ));
         }
         if !(0.0..0.5).contains(&c.poisson_ratio) || c.rate == 0 || c.steps == 0 {
             return Err(bad(
@@ -233,7 +240,9 @@ impl PeersStudy {
             ));
         }
         if c.nodes.iter().any(|&n| n < 2) {
-            return Err(bad("cantilever.nodes must be at least 2 along each axis".into()));
+            return Err(bad(
+                "cantilever.nodes must be at least 2 along each axis".into()
+            ));
         }
         let mut nape_rates = p.nape_rates;
         nape_rates.sort_unstable();

@@ -96,7 +96,9 @@ fn load_average() -> String {
 
 fn sample_times(spec: &Muscle) -> Vec<f64> {
     let n = (spec.duration * f64::from(spec.sample_rate) + 1e-9).floor() as usize;
-    (1..=n).map(|j| j as f64 / f64::from(spec.sample_rate)).collect()
+    (1..=n)
+        .map(|j| j as f64 / f64::from(spec.sample_rate))
+        .collect()
 }
 
 /// nape's bisection for the largest stable step (default options), in log dt.
@@ -108,7 +110,16 @@ fn nape_bisection(
 ) -> Result<(Vec<RunOutcome>, Option<f64>), StudyError> {
     let b = spec.bisection;
     let run = |dt| {
-        muscle::run_nape(scene, model, Options::default(), dt, spec.duration, times, spec.energy_bound, false)
+        muscle::run_nape(
+            scene,
+            model,
+            Options::default(),
+            dt,
+            spec.duration,
+            times,
+            spec.energy_bound,
+            false,
+        )
     };
     let mut trials = vec![run(b.dt_max)?];
     if trials[0].stable {
@@ -167,8 +178,16 @@ pub fn run(
         newton_tolerance: spec.reference.newton_tolerance,
         ..Options::default()
     };
-    let reference =
-        muscle::run_nape(&scene, &model, ref_options, ref_dt, spec.duration, &times, spec.energy_bound, true)?;
+    let reference = muscle::run_nape(
+        &scene,
+        &model,
+        ref_options,
+        ref_dt,
+        spec.duration,
+        &times,
+        spec.energy_bound,
+        true,
+    )?;
     let Some(ref_samples) = reference.samples.clone() else {
         return Err(StudyError::Reference {
             scene: "peer muscle".into(),
@@ -196,8 +215,16 @@ pub fn run(
     }
     for (dt, kind) in nape_dts {
         spinner.set_message(format!("nape at dt = {dt:.4} s"));
-        let run =
-            muscle::run_nape(&scene, &model, Options::default(), dt, spec.duration, &times, spec.energy_bound, true)?;
+        let run = muscle::run_nape(
+            &scene,
+            &model,
+            Options::default(),
+            dt,
+            spec.duration,
+            &times,
+            spec.energy_bound,
+            true,
+        )?;
         rows.push(PeerRow {
             engine: "nape",
             kind,
@@ -230,7 +257,9 @@ pub fn run(
             row.error = muscle::node_errors(s, &ref_samples, &scene.free);
             row.self_error = match row.engine {
                 "nape" => row.error.map(|e| e.0),
-                _ => mujoco_finest.as_ref().and_then(|f| rms_between(s, f, &scene.free)),
+                _ => mujoco_finest
+                    .as_ref()
+                    .and_then(|f| rms_between(s, f, &scene.free)),
             };
         }
     }
@@ -271,7 +300,8 @@ pub fn ratios(rows: &[PeerRow], duration: f64) -> Vec<Ratio> {
             .filter(|(_, r)| r.error.is_some_and(|(e, _)| e <= err))
             .min_by(|a, b| a.1.run.wall_s.total_cmp(&b.1.run.wall_s))
             .map(|(i, _)| i);
-        let wall = nape.map(|n| rows[n].wall_ms_per_sim_s(duration) / row.wall_ms_per_sim_s(duration));
+        let wall =
+            nape.map(|n| rows[n].wall_ms_per_sim_s(duration) / row.wall_ms_per_sim_s(duration));
         let cpu = nape.and_then(|n| {
             rows[n]
                 .cpu_ms_per_sim_s(duration)
@@ -410,7 +440,10 @@ fn beam_csv(rows: &[BeamRow]) -> String {
 }
 
 fn dt_text(dt: Option<f64>) -> String {
-    dt.map_or_else(|| "none (unstable at the smallest step)".into(), |d| format!("{d:.4} s (1/{:.0} s)", 1.0 / d))
+    dt.map_or_else(
+        || "none (unstable at the smallest step)".into(),
+        |d| format!("{d:.4} s (1/{:.0} s)", 1.0 / d),
+    )
 }
 
 fn summary(study: &PeersStudy, o: &PeersOutcome, machine: &str) -> String {
@@ -520,8 +553,18 @@ fn summary(study: &PeersStudy, o: &PeersOutcome, machine: &str) -> String {
         s,
         "\n## Cantilever\n\n{} × {} × {} nodes, cubes of {} m, E = {:.2e} Pa, ν = {}, ρ = {} kg/m³, Rayleigh α = {}, β = {}; \
          the y = 0 end held by springs of {:.0e} N/m; gravity −z; {} steps at 1/{} s.\n",
-        b.nodes[0], b.nodes[1], b.nodes[2], b.cell, b.material.youngs_modulus, b.material.poisson_ratio,
-        b.material.density, b.material.rayleigh_alpha, b.material.rayleigh_beta, b.pin_stiffness, b.steps, b.rate
+        b.nodes[0],
+        b.nodes[1],
+        b.nodes[2],
+        b.cell,
+        b.material.youngs_modulus,
+        b.material.poisson_ratio,
+        b.material.density,
+        b.material.rayleigh_alpha,
+        b.material.rayleigh_beta,
+        b.pin_stiffness,
+        b.steps,
+        b.rate
     );
     s.push_str("| setting | steps | wall ms / step | CPU ms / step | tip (mm) | failure |\n|---|---|---|---|---|---|\n");
     for r in &o.beam {

@@ -117,7 +117,10 @@ fn read_samples(path: &Path, count: usize, nodes: usize) -> Result<Samples, Stud
     if bytes.len() != count * nodes * 24 {
         return Err(io(
             path,
-            format!("{} bytes, expected {count} samples of {nodes} nodes", bytes.len()),
+            format!(
+                "{} bytes, expected {count} samples of {nodes} nodes",
+                bytes.len()
+            ),
         ));
     }
     let values: Vec<f64> = bytes
@@ -165,7 +168,11 @@ pub fn run(
             dt_max: spec.bisection.dt_max,
             iterations: spec.bisection.iterations,
         },
-        timed_dts: spec.mujoco_rates.iter().map(|&r| 1.0 / f64::from(r)).collect(),
+        timed_dts: spec
+            .mujoco_rates
+            .iter()
+            .map(|&r| 1.0 / f64::from(r))
+            .collect(),
     };
     let job_path = dir.join("job.json");
     let text = serde_json::to_vec(&job).map_err(|e| io(&job_path, e))?;
@@ -180,22 +187,31 @@ pub fn run(
             "no Python interpreter here: run scripts/install-deps.sh (it installs MuJoCo into .venv) or set NAPE_PYTHON",
         ));
     }
+    // Absolute paths: the script runs in `dir`, where MuJoCo writes its MUJOCO_LOG.TXT.
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let (python, script, job_path, dir) = (
+        abs(&spec.python),
+        abs(&spec.script),
+        abs(&job_path),
+        abs(dir),
+    );
     let command = format!(
         "{} {} {} {}",
-        spec.python.display(),
-        spec.script.display(),
+        python.display(),
+        script.display(),
         job_path.display(),
         dir.display()
     );
-    let output = Command::new(&spec.python)
-        .arg(&spec.script)
+    let output = Command::new(&python)
+        .arg(&script)
         .arg(&job_path)
-        .arg(dir)
+        .arg(&dir)
+        .current_dir(&dir)
         .output()
-        .map_err(|e| io(&spec.python, format!("cannot start: {e}")))?;
+        .map_err(|e| io(&python, format!("cannot start: {e}")))?;
     if !output.status.success() {
         return Err(io(
-            &spec.script,
+            &script,
             format!(
                 "exited with {}: {}",
                 output.status,
@@ -203,10 +219,9 @@ pub fn run(
             ),
         ));
     }
-    let result: ResultFile = serde_json::from_slice(
-        &std::fs::read(&result_path).map_err(|e| io(&result_path, e))?,
-    )
-    .map_err(|e| io(&result_path, e))?;
+    let result: ResultFile =
+        serde_json::from_slice(&std::fs::read(&result_path).map_err(|e| io(&result_path, e))?)
+            .map_err(|e| io(&result_path, e))?;
     let n = scene.nodes.len();
     let mut timed = Vec::new();
     for r in result.timed {
@@ -220,7 +235,11 @@ pub fn run(
         version: result.version,
         settings: format!("integrator {}, solver {}", result.integrator, result.solver),
         dofs: result.dofs,
-        bisection: result.bisection.into_iter().map(|r| outcome(r, None)).collect(),
+        bisection: result
+            .bisection
+            .into_iter()
+            .map(|r| outcome(r, None))
+            .collect(),
         largest_stable_dt: result.largest_stable_dt,
         timed,
         command,

@@ -6,8 +6,8 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use nape_format::{
-    Anchor, Body, ElementKind, FeBody, Joint, JointKind, JointTrack, Material, Model, Motion,
-    Pose, Scene, SpringKind,
+    Anchor, Body, ElementKind, FeBody, Joint, JointKind, JointTrack, Material, Model, Motion, Pose,
+    Scene, SpringKind,
 };
 use nape_runtime::{Options, World};
 use serde::Deserialize;
@@ -136,15 +136,17 @@ impl PeerScene {
     /// frame origin) and `bake/report.json` (the muscle's material).
     pub fn load(artifacts: &Path, spec: &Muscle) -> Result<PeerScene, StudyError> {
         let source = artifacts.join("volume").join(format!("{}.vtu", spec.name));
-        let (mesh, _) = nape_volume::vtu::read_vtu(&read(&source)?)
-            .map_err(|e| bad(&source, e.to_string()))?;
+        let (mesh, _) =
+            nape_volume::vtu::read_vtu(&read(&source)?).map_err(|e| bad(&source, e.to_string()))?;
         let nodes: Vec<[f64; 3]> = mesh.nodes.iter().map(|p| [p.x, p.y, p.z]).collect();
         let mut tets = Vec::with_capacity(mesh.cells.len());
         for (i, cell) in mesh.cells.iter().enumerate() {
             if cell.kind != nape_volume::CellKind::Tet4 {
                 return Err(bad(
                     &source,
-                    format!("cell {i} is not a tetrahedron: MuJoCo's 3-D flex takes tetrahedra only"),
+                    format!(
+                        "cell {i} is not a tetrahedron: MuJoCo's 3-D flex takes tetrahedra only"
+                    ),
                 ));
             }
             tets.push([cell.nodes[0], cell.nodes[1], cell.nodes[2], cell.nodes[3]]);
@@ -183,12 +185,24 @@ impl PeerScene {
             .frames
             .iter()
             .find(|f| f.body == spec.pivot_body)
-            .ok_or_else(|| bad(&cpath, format!("no frame of the pivot body {}", spec.pivot_body)))?
+            .ok_or_else(|| {
+                bad(
+                    &cpath,
+                    format!("no frame of the pivot body {}", spec.pivot_body),
+                )
+            })?
             .origin;
         let (mut fixed, mut swung) = (Vec::new(), Vec::new());
-        for c in constraints.constraints.iter().filter(|c| c.muscle == spec.name) {
+        for c in constraints
+            .constraints
+            .iter()
+            .filter(|c| c.muscle == spec.name)
+        {
             if c.node >= nodes.len() {
-                return Err(bad(&cpath, format!("{}: node {} is past the mesh", c.muscle, c.node)));
+                return Err(bad(
+                    &cpath,
+                    format!("{}: node {} is past the mesh", c.muscle, c.node),
+                ));
             }
             if c.bone == "base" {
                 fixed.push(c.node);
@@ -202,7 +216,10 @@ impl PeerScene {
         swung.dedup();
         swung.retain(|n| fixed.binary_search(n).is_err());
         if fixed.is_empty() && swung.is_empty() {
-            return Err(bad(&cpath, format!("no soft constraint holds {}", spec.name)));
+            return Err(bad(
+                &cpath,
+                format!("no soft constraint holds {}", spec.name),
+            ));
         }
         let free = (0..nodes.len())
             .filter(|n| fixed.binary_search(n).is_err() && swung.binary_search(n).is_err())
@@ -271,7 +288,9 @@ impl PeerScene {
         };
         let mut model = Model::default();
         model.bodies.push(body("base", Motion::Static, [0.0; 3]));
-        model.bodies.push(body("swing", Motion::Kinematic, self.pivot));
+        model
+            .bodies
+            .push(body("swing", Motion::Kinematic, self.pivot));
         model.joints.push(Joint {
             name: "swing".into(),
             kind: JointKind::Revolute { axis: self.axis },
@@ -309,15 +328,29 @@ impl PeerScene {
                 .push(SpringKind::Constraint, [a, a + 1], pin_stiffness, 0.0, 0.0);
         };
         for &n in &self.fixed {
-            pin(n, Anchor::World { point: self.nodes[n] });
+            pin(
+                n,
+                Anchor::World {
+                    point: self.nodes[n],
+                },
+            );
         }
         for &n in &self.swung {
             let p = self.nodes[n];
             let local = std::array::from_fn(|i| p[i] - self.pivot[i]);
-            pin(n, Anchor::Rigid { body: 1, point: local });
+            pin(
+                n,
+                Anchor::Rigid {
+                    body: 1,
+                    point: local,
+                },
+            );
         }
         let z = self.nodes.iter().map(|p| p[2]);
-        let roi = [z.clone().fold(f64::INFINITY, f64::min) - 1.0, z.fold(f64::NEG_INFINITY, f64::max) + 1.0];
+        let roi = [
+            z.clone().fold(f64::INFINITY, f64::min) - 1.0,
+            z.fold(f64::NEG_INFINITY, f64::max) + 1.0,
+        ];
         model.scene = Some(Scene {
             name: "peer-swing".into(),
             duration,
@@ -431,13 +464,20 @@ pub fn run_nape(
             .sum();
         max_ratio = max_ratio.max(kinetic / scale);
         if max_ratio > energy_bound {
-            reason = format!("step {k}: kinetic energy {max_ratio:.3} energy scales, above the bound");
+            reason =
+                format!("step {k}: kinetic energy {max_ratio:.3} energy scales, above the bound");
             break;
         }
         done = k;
         let t = k as f64 * dt;
         if record {
-            interpolate_samples(sample_times, &mut next, (prev_t, &prev), (t, &x), &mut samples);
+            interpolate_samples(
+                sample_times,
+                &mut next,
+                (prev_t, &prev),
+                (t, &x),
+                &mut samples,
+            );
         }
         prev = x;
         prev_t = t;
