@@ -345,7 +345,7 @@ impl Trajectory {
         }
         d.sort_unstable();
         let rate = 1e9 / d[d.len() / 2] as f64;
-        let unit = 10f64.powf((rate.log10() - 6.0).floor());
-        Some((rate / unit).round() * unit)
+        let scale = 10f64.powi(6 - rate.log10().floor() as i32);
+        Some((rate * scale).round() / scale)
     }
 }

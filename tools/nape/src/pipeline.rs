@@ -240,10 +240,10 @@ impl Stage {
     }
 }
 
-/// Every stage name, in order. `scene` and `sim` run once per scene of `[sim] scenes`; the
-/// study stage (error against run time) will run between `sim` and `report`, reading
-/// `<OUT>/sim/` and writing `<OUT>/study/`, which the report then reads.
-pub const STAGES: [&str; 11] = [
+/// Every stage name, in order. `scene`, `sim` and `export` run once per scene of `[sim]
+/// scenes`; the study stage (error against run time) will run between `sim` and `report`,
+/// reading `<OUT>/sim/` and writing `<OUT>/study/`, which the report then reads.
+pub const STAGES: [&str; 12] = [
     "anatomy",
     "clean",
     "fit",
@@ -254,8 +254,12 @@ pub const STAGES: [&str; 11] = [
     "check",
     "scene",
     "sim",
+    "export",
     "report",
 ];
+
+/// The layers the `export` stage writes into `motion.glb` (everything the viewer toggles).
+pub const EXPORT_LAYERS: &str = "skin,bones,muscles,springs";
 
 /// What every stage builder needs: where relative paths in the pipeline file start, and the
 /// output root.
@@ -329,10 +333,12 @@ impl Pipeline {
             .zip(&scene_bakes)
             .map(|((name, file), baked)| self.sim_stage(name, file, baked))
             .collect();
+        let exports: Vec<Stage> = sims.iter().map(export_stage).collect();
         let report = self.report_stage(&cx, [&volume, &constraints, &skin, &bake, &check], &sims);
         stages.extend([clean, fit, volume, constraints, skin, bake, check]);
         stages.extend(scene_bakes);
         stages.extend(sims);
+        stages.extend(exports);
         stages.push(report);
         debug_assert!(stages.iter().all(|s| STAGES.contains(&s.name)));
         Ok(stages)
@@ -745,6 +751,32 @@ impl Pipeline {
 
 /// `nape-check <OUT>/bake/model.nape --report <OUT>/check/report.json`: fails the pipeline
 /// when the baked model breaks an invariant.
+/// `nape-export <OUT>/sim/<scene>/trajectory.mcap --model <OUT>/sim/<scene>/model.nape --out
+/// <OUT>/sim/<scene>/motion.glb --layers skin,bones,muscles,springs --report
+/// <OUT>/sim/<scene>/export.json` (docs/export.md), keyed by the recording and the model; it
+/// shares the scene's directory, owning `motion.glb` and `export.json`.
+fn export_stage(sim: &Stage) -> Stage {
+    let dir = sim.out_dir.clone();
+    let (trajectory, model) = (dir.join("trajectory.mcap"), dir.join("model.nape"));
+    let outputs = vec![dir.join("motion.glb"), dir.join("export.json")];
+    let args = vec![
+        path_arg(&trajectory),
+        "--model".into(),
+        path_arg(&model),
+        "--out".into(),
+        path_arg(&outputs[0]),
+        "--layers".into(),
+        EXPORT_LAYERS.into(),
+        "--report".into(),
+        path_arg(&outputs[1]),
+    ];
+    Stage {
+        instance: sim.instance.clone(),
+        outputs,
+        ..Stage::new("export", "nape-export", args, vec![trajectory, model], dir)
+    }
+}
+
 fn check_stage(cx: &Paths<'_>, bake_dir: &Path) -> Stage {
     let out_dir = cx.out.join("check");
     Stage {
@@ -824,7 +856,7 @@ mod tests {
         let expected: Vec<&str> = STAGES
             .iter()
             .copied()
-            .filter(|s| !["scene", "sim"].contains(s))
+            .filter(|s| !["scene", "sim", "export"].contains(s))
             .collect();
         assert_eq!(names, expected);
         let volume = &stages[3];
@@ -900,6 +932,8 @@ mod tests {
                 "scene jaw",
                 "sim flexion",
                 "sim jaw",
+                "export flexion",
+                "export jaw",
                 "report"
             ]
         );
@@ -935,7 +969,31 @@ mod tests {
             sim.on_failure,
             OnFailure::SimulationSummary("/o/sim/jaw/summary.json".into())
         );
-        let report = &stages[11];
+        let export = &stages[12];
+        assert_eq!(export.tool, "nape-export");
+        assert_eq!(
+            export.args,
+            [
+                "/o/sim/jaw/trajectory.mcap",
+                "--model",
+                "/o/sim/jaw/model.nape",
+                "--out",
+                "/o/sim/jaw/motion.glb",
+                "--layers",
+                EXPORT_LAYERS,
+                "--report",
+                "/o/sim/jaw/export.json"
+            ]
+        );
+        assert_eq!(
+            export.inputs,
+            [
+                PathBuf::from("/o/sim/jaw/trajectory.mcap"),
+                PathBuf::from("/o/sim/jaw/model.nape")
+            ]
+        );
+        assert_eq!(export.outputs[0], Path::new("/o/sim/jaw/motion.glb"));
+        let report = &stages[13];
         assert_eq!(report.args[4..], ["--scene", "flexion", "--scene", "jaw"]);
         assert!(
             report
