@@ -10,6 +10,8 @@ missing=()
 for p in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# Node.js for the npm test clients (tests/js), unless some node/npm is already installed
+command -v npm >/dev/null || missing+=(nodejs npm)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -ne 0 ] && ! command -v sudo >/dev/null; then
     echo "nape needs Debian packages: ${missing[*]}" >&2
@@ -28,6 +30,15 @@ if [ -f tests/python/requirements.txt ]; then
   fi
   if ! .venv/bin/python -m pip install -q -r tests/python/requirements.txt; then
     echo "could not install tests/python/requirements.txt into .venv" >&2
+    exit 1
+  fi
+fi
+
+# npm test clients (tests/js: the Khronos glTF-Validator), installed from the lockfile
+if [ -f tests/js/package-lock.json ] && \
+   [ tests/js/package-lock.json -nt tests/js/node_modules/.package-lock.json ]; then
+  if ! npm ci --prefix tests/js --no-audit --no-fund --silent; then
+    echo "could not install tests/js (npm ci)" >&2
     exit 1
   fi
 fi

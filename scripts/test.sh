@@ -35,6 +35,7 @@ if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
   # The Python clients load real baked models: the main job's, and two scene bakes. The C
   # library is where cargo test built it (only cargo build copies it up to target/release).
   NAPE_MODELS="$models/default/bake/model.nape:$models/flexion.nape:$models/jaw-open.nape" \
+  NAPE_RUN_DIR="$(pwd)/$models/default" \
   NAPE_CAPI_LIB="$(pwd)/target/release/deps/libnape_capi.a" \
   NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
 fi
