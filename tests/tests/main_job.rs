@@ -16,7 +16,7 @@ use nape_tests::tool;
 use serde_json::Value;
 
 /// Every stage of the test pipeline, in order (as `nape run` names them).
-const STAGES: [&str; 13] = [
+const STAGES: [&str; 15] = [
     "anatomy",
     "clean",
     "fit",
@@ -29,6 +29,8 @@ const STAGES: [&str; 13] = [
     "scene jaw-open",
     "sim flexion",
     "sim jaw-open",
+    "export flexion",
+    "export jaw-open",
     "report",
 ];
 
@@ -238,9 +240,15 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
             "frames.pvd",
             "summary.json",
             "lbs.json",
+            "motion.glb",
+            "export.json",
         ] {
             assert!(dir.join(f).is_file(), "{scene}: {f}");
         }
+        let export: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("export.json")).unwrap())
+                .unwrap();
+        assert_eq!(export["frames"], 16, "{scene}: 0.5 s at 30 fps");
         let summary: Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
@@ -298,7 +306,8 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     }
     assert!(!log2.contains("running"), "{log2}");
 
-    // One simulation parameter changed: only the simulations and the report rerun.
+    // One simulation parameter changed: only the simulations and the report rerun (the
+    // exports are keyed by the recordings, which `vtu_every` leaves byte for byte the same).
     quick_pipeline(pipelines.path(), 10, "");
     let third = run();
     let log3 = String::from_utf8_lossy(&third.stdout).into_owned()
@@ -376,6 +385,10 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
             "{md}"
         );
         assert!(report.join(format!("{scene}-frames.png")).is_file());
+        assert!(
+            log4.contains(&format!("export {scene}: running")),
+            "a failed run is exported too: {log4}"
+        );
     }
     assert_eq!(failed, 1, "only the crash scene fails: {log4}");
     assert_eq!(fourth.status.code(), Some(3), "{log4}");

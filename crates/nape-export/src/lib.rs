@@ -149,8 +149,8 @@ pub struct Report {
     pub frames: usize,
     /// Output frames per second.
     pub fps: f64,
-    /// The recording's frame rate.
-    pub recorded_fps: f64,
+    /// The recording's frame rate (`None` for a single recorded frame).
+    pub recorded_fps: Option<f64>,
     /// Recorded frames in the trajectory.
     pub recorded_frames: usize,
     /// Largest distance between an output frame's time and the recorded frame used, s.

@@ -110,8 +110,8 @@ pub struct Motion {
     /// The recorded time each output frame was taken from (the recorded frame nearest to
     /// `k / fps` after the first), s.
     pub source_times: Vec<f64>,
-    /// The recording's frame rate, 1/s.
-    pub recorded_fps: f64,
+    /// The recording's frame rate, 1/s (`None` for a single recorded frame).
+    pub recorded_fps: Option<f64>,
     /// The licence notice the model's source data requires (empty if none).
     pub attribution: String,
     /// Rigid bodies (with the bones layer).
@@ -119,6 +119,9 @@ pub struct Motion {
     /// Deforming surfaces, in group order.
     pub surfaces: Vec<Surface>,
 }
+
+/// The output frame rate when none is asked for and the recording is at least as fast, 1/s.
+pub const DEFAULT_FPS: f64 = 30.0;
 
 /// The output frames: for `k = 0, 1, ...` while `k / fps` lies within the recording, the index
 /// of the recorded time nearest to `times[0] + k / fps`.
@@ -232,21 +235,21 @@ impl Motion {
         layers: &[Layer],
     ) -> Result<Motion, ExportError> {
         let recorded = trajectory.times();
-        let rate = trajectory.rate().unwrap_or(1.0);
-        let fps = match fps {
-            None => rate.min(30.0),
-            Some(f) if !(f.is_finite() && f > 0.0) => {
+        let rate = trajectory.rate();
+        let fps = match (fps, rate) {
+            (None, _) => rate.unwrap_or(DEFAULT_FPS).min(DEFAULT_FPS),
+            (Some(f), _) if !(f.is_finite() && f > 0.0) => {
                 return Err(ExportError::Usage(format!(
                     "--fps {f}: must be a positive number of frames per second"
                 )));
             }
-            Some(f) if f > rate * (1.0 + 1e-6) => {
+            (Some(f), Some(rate)) if f > rate * (1.0 + 1e-6) => {
                 return Err(ExportError::Input(format!(
                     "--fps {f}: the trajectory was recorded at {rate:.3} frames per second; \
                      ask for at most that"
                 )));
             }
-            Some(f) => f,
+            (Some(f), _) => f,
         };
         let picks = select_frames(&recorded, fps);
         let frames = picks

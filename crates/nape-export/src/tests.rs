@@ -77,8 +77,11 @@ fn mcap_rows(path: &Path, topic: &str) -> BTreeMap<u64, Vec<[f64; 3]>> {
     out
 }
 
-/// The `/tf` poses by log time: body name -> (translation, rotation xyzw).
-fn mcap_poses(path: &Path) -> BTreeMap<u64, BTreeMap<String, ([f64; 3], [f64; 4])>> {
+/// Body name -> (translation, rotation xyzw).
+type Poses = BTreeMap<String, ([f64; 3], [f64; 4])>;
+
+/// The `/tf` poses by log time.
+fn mcap_poses(path: &Path) -> BTreeMap<u64, Poses> {
     let bytes = std::fs::read(path).expect("mcap");
     let mut out = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("stream") {
@@ -499,4 +502,83 @@ fn layers_and_extensions_are_checked() {
         Format::of(Path::new("motion.fbx")),
         Err(ExportError::Usage(_))
     ));
+}
+
+#[test]
+fn a_single_recorded_frame_exports_one_frame_at_the_default_rate() {
+    // what nape-sim leaves when the first step fails: the rest state alone, no LBS channel
+    use nape_record::foxglove::{FrameTransform, FrameTransforms, Quaternion, Time, Vector3};
+    let model = nape_format::sample::sample_model();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("one.mcap");
+    let mut r = nape_record::McapRecorder::create(&path).expect("create");
+    let raw = |rows| nape_record::RawLayout {
+        rows,
+        columns: 3,
+        units: "m".into(),
+        description: "test".into(),
+    };
+    let tf = r.add_frame_transforms("/tf").expect("tf");
+    let skin = r
+        .add_raw_channel("/nape/skin_positions", raw(model.skin.vertices.len()))
+        .expect("skin");
+    let fe_nodes: Vec<[f64; 3]> = model
+        .fe_bodies
+        .iter()
+        .flat_map(|f| f.nodes.clone())
+        .collect();
+    let fe = r
+        .add_raw_channel("/nape/fe_nodes", raw(fe_nodes.len()))
+        .expect("fe");
+    let transforms = model
+        .bodies
+        .iter()
+        .map(|b| FrameTransform {
+            timestamp: Time::default(),
+            parent_frame_id: "world".into(),
+            child_frame_id: b.name.clone(),
+            translation: Vector3 {
+                x: b.rest_pose.translation[0],
+                y: b.rest_pose.translation[1],
+                z: b.rest_pose.translation[2],
+            },
+            rotation: Quaternion::from_wxyz(b.rest_pose.rotation),
+        })
+        .collect();
+    r.write_json(tf, 0.0, &FrameTransforms { transforms })
+        .expect("write");
+    r.write_raw(skin, 0.0, &model.skin.vertices).expect("write");
+    r.write_raw(fe, 0.0, &fe_nodes).expect("write");
+    r.finish().expect("finish");
+    let t = Trajectory::read(&path, &model).expect("read");
+    assert_eq!((t.len(), t.rate(), t.has_lbs()), (1, None, false));
+    let m = Motion::build(&model, &t, None, &all_layers()).expect("motion");
+    assert_eq!(
+        (m.times.clone(), m.fps, m.recorded_fps),
+        (vec![0.0], 30.0, None)
+    );
+    let lbs = m
+        .surfaces
+        .iter()
+        .find(|s| s.group == Group::SkinLbs)
+        .expect("skin_lbs");
+    for (p, q) in lbs.frames[0].iter().zip(&model.skin.vertices) {
+        let d = (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0, f64::max);
+        assert!(
+            d < 1e-12,
+            "LBS at the rest poses is the rest skin: {p:?} {q:?}"
+        );
+    }
+    let (doc, _) = glb(&m);
+    assert_eq!(
+        node(&doc, "skin")
+            .mesh()
+            .expect("mesh")
+            .primitives()
+            .next()
+            .expect("p")
+            .morph_targets()
+            .count(),
+        1
+    );
 }

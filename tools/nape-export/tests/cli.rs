@@ -76,7 +76,14 @@ fn a_glb_and_its_size_report() {
         &run,
         &run.trajectory,
         &out,
-        &["--layers", "skin,bones,muscles", "--fps", "20", "--report", s(&report)],
+        &[
+            "--layers",
+            "skin,bones,muscles",
+            "--fps",
+            "20",
+            "--report",
+            s(&report),
+        ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -88,7 +95,10 @@ fn a_glb_and_its_size_report() {
     assert_eq!(r["frames"], 7);
     assert_eq!(r["recorded_frames"], 19);
     for layer in ["skin", "skin_lbs", "bones", "muscles", "json", "animation"] {
-        assert!(r["bytes"][layer].as_u64().is_some_and(|b| b > 0), "{layer}: {r}");
+        assert!(
+            r["bytes"][layer].as_u64().is_some_and(|b| b > 0),
+            "{layer}: {r}"
+        );
     }
     assert!(r["bytes"].get("springs").is_none());
     let parts: u64 = r["bytes"]
@@ -98,12 +108,19 @@ fn a_glb_and_its_size_report() {
         .filter_map(|v| v.as_u64())
         .sum();
     // GLB header and chunk headers (28 bytes) plus at most 3 bytes of JSON padding
-    assert!((28..=31).contains(&(bytes.len() as u64 - parts)), "{parts} of {}", bytes.len());
+    assert!(
+        (28..=31).contains(&(bytes.len() as u64 - parts)),
+        "{parts} of {}",
+        bytes.len()
+    );
     assert_eq!(r["vertices"]["skin"], 4);
     let g = gltf::Gltf::from_slice(&bytes).expect("a glTF the gltf crate accepts");
     assert_eq!(g.animations().count(), 1);
     assert_eq!(
-        leftovers(run.dir.path(), &["sample.nape", "sim", "motion.glb", "export.json"]),
+        leftovers(
+            run.dir.path(),
+            &["sample.nape", "sim", "motion.glb", "export.json"]
+        ),
         Vec::<String>::new()
     );
 }
@@ -148,7 +165,11 @@ fn wrong_usage_exits_2() {
     let dir = run.dir.path();
     for (out, extra, says) in [
         ("motion.fbx", vec![], ".glb, .usda or .usdc"),
-        ("motion.glb", vec!["--layers", "skin,hair"], "unknown layer \"hair\""),
+        (
+            "motion.glb",
+            vec!["--layers", "skin,hair"],
+            "unknown layer \"hair\"",
+        ),
         ("motion.glb", vec!["--fps", "0"], "positive"),
         ("motion.glb", vec!["--no-such-flag"], "no-such-flag"),
     ] {
@@ -172,6 +193,9 @@ fn usd_without_a_usable_python_says_what_is_missing() {
         .expect("run");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("usd-core") && err.contains("NAPE_PYTHON"), "{err}");
+    assert!(
+        err.contains("usd-core") && err.contains("NAPE_PYTHON"),
+        "{err}"
+    );
     assert!(leftovers(run.dir.path(), &["sample.nape", "sim"]).is_empty());
 }
