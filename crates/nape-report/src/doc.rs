@@ -26,6 +26,13 @@ pub enum Block {
     },
     /// A highlighted paragraph (a failure, a missing input).
     Warning(String),
+    /// A paragraph that is one link to a file beside the report.
+    Link {
+        /// File name, relative to the report.
+        href: String,
+        /// The link text.
+        text: String,
+    },
 }
 
 /// A report document.
@@ -94,6 +101,9 @@ impl Document {
                 Block::Warning(t) => {
                     let _ = writeln!(s, "<p class=\"warning\">{}</p>", esc(t));
                 }
+                Block::Link { href, text } => {
+                    let _ = writeln!(s, "<p><a href=\"{}\">{}</a></p>", esc(href), esc(text));
+                }
                 Block::Image { src, alt } => {
                     let _ = writeln!(s, "<p><img src=\"{}\" alt=\"{}\"></p>", esc(src), esc(alt));
                 }
@@ -132,6 +142,9 @@ impl Document {
                 }
                 Block::Warning(t) => {
                     let _ = writeln!(s, "> **{t}**\n");
+                }
+                Block::Link { href, text } => {
+                    let _ = writeln!(s, "[{}]({href})\n", text.replace(['[', ']'], ""));
                 }
                 Block::Image { src, alt } => {
                     let _ = writeln!(s, "![{}]({src})\n", alt.replace(['[', ']'], ""));
@@ -185,13 +198,19 @@ mod tests {
             src: "x.png".into(),
             alt: "frames".into(),
         });
+        d.push(Block::Link {
+            href: "viewer.html".into(),
+            text: "open the [viewer]".into(),
+        });
         let h = d.html();
         assert!(h.contains("<h1>R &amp; D</h1>") && h.contains("<h2>Scenes</h2>"));
         assert!(h.contains("<p>a &lt; b</p>") && h.contains("class=\"warning\""));
         assert!(h.contains("<td>a|b</td><td>3</td>") && h.contains("<img src=\"x.png\""));
+        assert!(h.contains("<p><a href=\"viewer.html\">open the [viewer]</a></p>"));
         let m = d.markdown();
         assert!(m.starts_with("# R & D\n") && m.contains("## Scenes\n"));
         assert!(m.contains("| a\\|b | 3 |") && m.contains("|---|---|"));
         assert!(m.contains("![frames](x.png)") && m.contains("> **extension failed**"));
+        assert!(m.contains("[open the viewer](viewer.html)"));
     }
 }

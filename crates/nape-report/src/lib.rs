@@ -10,6 +10,7 @@
 //! `/nape/energy` channel, `bake-report.json`). Per scene it renders the rest, peak (the
 //! frame whose physics skin is furthest from rest, RMS) and last frames — physics skin over
 //! the skeleton and FE muscles, those alone, the LBS skin over them — and plots the energy.
+//! Beside it goes `viewer.html` (module [`viewer`]), which plays each scene's `motion.glb`.
 //! A scene whose simulation failed is shown up to its failure, marked as failed; an input
 //! that cannot be read becomes a warning in the report and an entry of
 //! [`Report::problems`].
@@ -18,6 +19,7 @@ pub mod doc;
 pub mod figures;
 pub mod frames;
 mod sections;
+pub mod viewer;
 
 use std::path::{Path, PathBuf};
 
@@ -88,6 +90,8 @@ pub struct Report {
     pub document: Document,
     /// PNG files: (file name, bytes).
     pub images: Vec<(String, Vec<u8>)>,
+    /// The viewer's files: (path relative to the report directory, bytes).
+    pub files: Vec<(String, Vec<u8>)>,
     /// Inputs that could not be read or drawn (each also a warning in the document).
     pub problems: Vec<String>,
     /// Scenes whose simulation failed, with the failure.
@@ -95,13 +99,19 @@ pub struct Report {
 }
 
 impl Report {
-    /// Writes `index.html`, `index.md` and the PNGs into `dir` (created if missing), each
-    /// file to a temporary name first and renamed into place.
+    /// Writes `index.html`, `index.md`, the PNGs and the viewer's files into `dir` (created
+    /// if missing), each file to a temporary name first and renamed into place; scene
+    /// scripts of an earlier run's viewer that this one does not list are removed.
     pub fn write(&self, dir: &Path) -> Result<(), ReportError> {
         std::fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, e))?;
-        for (name, bytes) in &self.images {
-            write_atomic(&dir.join(name), bytes)?;
+        for (name, bytes) in self.images.iter().chain(&self.files) {
+            let path = dir.join(name);
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| ReportError::io(parent, e))?;
+            }
+            write_atomic(&path, bytes)?;
         }
+        viewer::remove_stale(dir, &self.files)?;
         write_atomic(&dir.join("index.md"), self.document.markdown().as_bytes())?;
         write_atomic(&dir.join("index.html"), self.document.html().as_bytes())
     }

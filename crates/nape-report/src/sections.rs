@@ -13,6 +13,7 @@ use crate::{Report, ReportError, ReportOptions};
 struct Builder {
     doc: Document,
     images: Vec<(String, Vec<u8>)>,
+    files: Vec<(String, Vec<u8>)>,
     problems: Vec<String>,
     failed: Vec<(String, String)>,
 }
@@ -80,6 +81,7 @@ pub(crate) fn build(opts: &ReportOptions) -> Report {
             blocks: Vec::new(),
         },
         images: Vec::new(),
+        files: Vec::new(),
         problems: Vec::new(),
         failed: Vec::new(),
     };
@@ -107,6 +109,7 @@ pub(crate) fn build(opts: &ReportOptions) -> Report {
         .map(|s| SceneRun::read(&a.join("sim").join(s), s))
         .collect();
     status(&mut b, &scenes);
+    viewer(&mut b, a, &name, &opts.scenes);
     movements(&mut b, &scenes, anterior, opts.view_width);
     simulations(&mut b, &scenes);
     study(&mut b, opts.study.as_deref());
@@ -121,6 +124,7 @@ pub(crate) fn build(opts: &ReportOptions) -> Report {
     Report {
         document: b.doc,
         images: b.images,
+        files: b.files,
         problems: b.problems,
         failed_scenes: b.failed,
     }
@@ -248,6 +252,38 @@ fn status(b: &mut Builder, scenes: &[SceneRun]) {
         ));
     }
     b.failed = failed;
+}
+
+/// The link to `viewer.html`, which plays each scene's motion.glb.
+fn viewer(b: &mut Builder, a: &Path, name: &str, scenes: &[String]) {
+    let v = crate::viewer::build(a, &format!("nape viewer: {name}"), scenes);
+    b.doc.heading(1, "Viewer");
+    let with: Vec<&str> = v
+        .scenes
+        .iter()
+        .filter(|s| s.glb_bytes.is_some())
+        .map(|s| s.name.as_str())
+        .collect();
+    b.doc.push(Block::Link {
+        href: "viewer.html".into(),
+        text: "viewer.html: play each scene in 3-D (three.js, opens offline from disk)".into(),
+    });
+    b.doc.paragraph(format!(
+        "{} of {} scene{} with motion ({}); the viewer and its data take {:.1} MB.",
+        with.len(),
+        scenes.len(),
+        if scenes.len() == 1 { "" } else { "s" },
+        if with.is_empty() {
+            "no sim/<scene>/motion.glb: nape-export has not run".to_string()
+        } else {
+            with.join(", ")
+        },
+        v.total_bytes() as f64 / 1e6
+    ));
+    for e in &v.problems {
+        b.problem("a scene's motion for the viewer", e);
+    }
+    b.files = v.files;
 }
 
 fn movements(b: &mut Builder, scenes: &[SceneRun], anterior: [f64; 3], panel: u32) {
