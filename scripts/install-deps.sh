@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Installs what nape needs on a fresh Debian machine (idempotent; quiet when all is there).
-# Debian packages: TetGen for nape-volume. Python packages (test clients such as meshio) go
-# into .venv when tests/python/requirements.txt exists.
+# Debian packages: TetGen for nape-volume, Chromium for the viewer's browser test. Python
+# packages (test clients such as meshio) go into .venv when tests/python/requirements.txt
+# exists; the viewer's npm packages (three.js, esbuild, puppeteer-core) into viewer/node_modules.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-debs=(libtet1.5-dev tetgen)
+debs=(libtet1.5-dev tetgen chromium)
+command -v npm >/dev/null || debs+=(npm)
 missing=()
 for p in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -30,4 +32,13 @@ if [ -f tests/python/requirements.txt ]; then
     echo "could not install tests/python/requirements.txt into .venv" >&2
     exit 1
   fi
+fi
+
+# The viewer's packages (viewer/package-lock.json), reinstalled when the lock file changed.
+if [ -f viewer/package-lock.json ] && ! cmp -s viewer/package-lock.json viewer/node_modules/.nape-lock; then
+  if ! npm ci --prefix viewer --no-audit --no-fund --loglevel=error; then
+    echo "could not install viewer/package-lock.json into viewer/node_modules" >&2
+    exit 1
+  fi
+  cp viewer/package-lock.json viewer/node_modules/.nape-lock
 fi

@@ -38,3 +38,23 @@ if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
   NAPE_CAPI_LIB="$(pwd)/target/release/deps/libnape_capi.a" \
   NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
 fi
+
+# The viewer (report/viewer.html; docs/report.md, "The viewer"): the committed bundle is
+# current, and the page plays in headless Chromium, on fixture motion over the test models'
+# meshes (viewer/test/make_motion_glb.py) and, when nape-export wrote motion.glb, on the
+# test models' own report.
+echo "-- [+${SECONDS}s] viewer: bundle check and headless Chromium"
+fixture=target/test-models/viewer-fixture
+rm -rf "$fixture"
+mkdir -p "$fixture"
+cp -rs "$(pwd)/$models/default/." "$fixture/"
+rm -rf "$fixture/report"
+.venv/bin/python viewer/test/make_motion_glb.py --artifacts "$fixture" --scene flexion \
+  --out "$fixture/sim/flexion/motion.glb"
+target/release/nape-report --artifacts "$fixture" --out "$fixture/report" --scene flexion >/dev/null
+reports="$(pwd)/$fixture/report"
+if compgen -G "$models/default/sim/*/motion.glb" >/dev/null; then
+  reports="$reports:$(pwd)/$models/default/report"
+fi
+NAPE_VIEWER_REPORTS="$reports" npm --prefix viewer test
+echo "-- [+${SECONDS}s] viewer tests done"

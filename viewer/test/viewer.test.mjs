@@ -4,15 +4,17 @@
 // requests off the disk, that the frame counter advances while playing and stops on pause,
 // that the timeline and the skin toggle work, and that a screenshot shows the neck: enough
 // drawn pixels in the middle of each view, the physics skin's colour on the left and the LBS
-// skin's blue on the right. The screenshot is kept as <report>/viewer.png.
+// skin's blue on the right. The screenshot is kept as <report>/viewer.png. Every glb the
+// page embeds is checked first with the Khronos glTF-Validator (0 errors).
 
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { existsSync, writeFileSync } from 'node:fs';
+import { existsSync, readFileSync, writeFileSync } from 'node:fs';
 import { join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import puppeteer from 'puppeteer-core';
 import { PNG } from 'pngjs';
+import validator from 'gltf-validator';
 
 const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
 // Software WebGL: ANGLE on SwiftShader (no GPU, no display).
@@ -77,8 +79,32 @@ test('NAPE_VIEWER_REPORTS names report directories with a viewer.html', () => {
   for (const r of reports) assert.ok(existsSync(join(r, 'viewer.html')), `${r}/viewer.html`);
 });
 
+/** The scenes viewer.html lists (its `#nape-scenes` JSON). */
+function listedScenes(dir) {
+  const html = readFileSync(join(dir, 'viewer.html'), 'utf8');
+  const m = /<script id="nape-scenes" type="application\/json">(.*?)<\/script>/s.exec(html);
+  assert.ok(m, `${dir}/viewer.html has its scene list`);
+  return JSON.parse(m[1]);
+}
+
 for (const dir of reports) {
-  test(`viewer.html in ${dir} plays in headless Chromium`, { timeout: 240_000 }, async () => {
+  test(`the glb files embedded in ${dir} are valid glTF`, { timeout: 240_000 }, async () => {
+    const withData = listedScenes(dir).filter((s) => s.data);
+    assert.ok(withData.length > 0, 'at least one scene has motion');
+    for (const s of withData) {
+      const script = readFileSync(join(dir, s.data), 'utf8');
+      const m = /^napeViewerData\(("[^"]*"), "([A-Za-z0-9+/=]*)"\);\n$/.exec(script);
+      assert.ok(m, `${s.data} is a napeViewerData(...) call`);
+      assert.equal(JSON.parse(m[1]), s.name);
+      const bytes = new Uint8Array(Buffer.from(m[2], 'base64'));
+      assert.equal(bytes.length, s.bytes, `${s.data}: size`);
+      const report = await validator.validateBytes(bytes, { maxIssues: 10 });
+      assert.equal(report.issues.numErrors, 0,
+        `${s.name}: ${JSON.stringify(report.issues.messages)}`);
+    }
+  });
+
+  test(`viewer.html in ${dir} plays in headless Chromium`, { timeout: 240_000 }, async (t) => {
     const browser = await puppeteer.launch({
       executablePath: CHROMIUM, headless: true, args: ARGS, defaultViewport: VIEWPORT,
     });
@@ -89,17 +115,22 @@ for (const dir of reports) {
       page.on('console', (m) => {
         if (m.type() === 'error') errors.push(`console: ${m.text()}`);
       });
-      page.on('pageerror', (e) => errors.push(`page: ${e.message}`));
+      let failed;
+      const pageFailed = new Promise((_, reject) => { failed = reject; });
+      page.on('pageerror', (e) => {
+        errors.push(`page: ${e.message}`);
+        failed(new Error(`the page threw: ${e.message}`));
+      });
       page.on('requestfailed', (r) => errors.push(`request failed: ${r.url()} ${r.failure()?.errorText}`));
       page.on('request', (r) => {
         if (!/^(file|data|blob):/.test(r.url())) offDisk.push(r.url());
       });
       const url = pathToFileURL(resolve(dir, 'viewer.html')).href;
       await page.goto(url, { waitUntil: 'load' });
-      await page.waitForFunction(
+      await Promise.race([pageFailed, page.waitForFunction(
         () => ['ready', 'error', 'empty'].includes(document.body.dataset.state),
         { timeout: 180_000 },
-      );
+      )]);
       const state = await page.$eval('body', (b) => b.dataset.state);
       const line = await page.$eval('#status', (e) => e.textContent);
       assert.equal(state, 'ready', `the page says: ${line}`);
@@ -140,6 +171,7 @@ for (const dir of reports) {
       const left = classify(png, Math.floor(half * 0.25), Math.floor(h * 0.2), Math.floor(half * 0.75), Math.floor(h * 0.8));
       const right = classify(png, half + Math.floor(half * 0.25), Math.floor(h * 0.2), half + Math.floor(half * 0.75), Math.floor(h * 0.8));
       const msg = `left ${JSON.stringify(left)}, right ${JSON.stringify(right)}`;
+      t.diagnostic(`pixel fractions in the middle of each view: ${msg}`);
       assert.ok(left.drawn > 0.15 && right.drawn > 0.15, `the neck fills the middle: ${msg}`);
       assert.ok(left.skin > 0.05, `physics skin colour on the left: ${msg}`);
       assert.ok(right.blue > 0.05 && right.blue > 4 * left.blue, `LBS blue on the right: ${msg}`);
@@ -149,8 +181,8 @@ for (const dir of reports) {
       await page.click('#layer-skin');
       await page.click('#layer-skin_lbs');
       await new Promise((r) => setTimeout(r, 300));
-      const bare = shot(page).then((p) => classify(p, Math.floor(half * 0.25), Math.floor(h * 0.2), Math.floor(half * 0.75), Math.floor(h * 0.8)));
-      const b = await bare;
+      const b = classify(await shot(page), Math.floor(half * 0.25), Math.floor(h * 0.2), Math.floor(half * 0.75), Math.floor(h * 0.8));
+      t.diagnostic(`without the skins, left: ${JSON.stringify(b)}`);
       assert.ok(b.skin < left.skin / 4, `without the skins: ${JSON.stringify(b)} against ${msg}`);
       assert.ok(b.drawn > 0.02, `bones and muscles remain: ${JSON.stringify(b)}`);
 
