@@ -126,6 +126,7 @@ for (const dir of reports) {
         if (!/^(file|data|blob):/.test(r.url())) offDisk.push(r.url());
       });
       const url = pathToFileURL(resolve(dir, 'viewer.html')).href;
+      const started = Date.now();
       await page.goto(url, { waitUntil: 'load' });
       await Promise.race([pageFailed, page.waitForFunction(
         () => ['ready', 'error', 'empty'].includes(document.body.dataset.state),
@@ -134,6 +135,7 @@ for (const dir of reports) {
       const state = await page.$eval('body', (b) => b.dataset.state);
       const line = await page.$eval('#status', (e) => e.textContent);
       assert.equal(state, 'ready', `the page says: ${line}`);
+      t.diagnostic(`ready after ${((Date.now() - started) / 1000).toFixed(1)} s: ${line}`);
       const webgl2 = await page.evaluate(() => !!document.createElement('canvas').getContext('webgl2'));
       assert.ok(webgl2, 'WebGL 2 is available');
 
@@ -185,6 +187,21 @@ for (const dir of reports) {
       t.diagnostic(`without the skins, left: ${JSON.stringify(b)}`);
       assert.ok(b.skin < left.skin / 4, `without the skins: ${JSON.stringify(b)} against ${msg}`);
       assert.ok(b.drawn > 0.02, `bones and muscles remain: ${JSON.stringify(b)}`);
+
+      // The scene picker: the last scene with motion loads and plays from its start.
+      const scenes = listedScenes(dir).filter((s) => s.data);
+      if (scenes.length > 1) {
+        const last = scenes[scenes.length - 1].name;
+        await page.select('#scene', last);
+        await page.waitForFunction(
+          (n) => document.body.dataset.state !== 'loading' &&
+            document.getElementById('status').textContent.startsWith(`${n}:`),
+          { timeout: 120_000 }, last,
+        );
+        const status = await page.$eval('#status', (e) => e.textContent);
+        assert.equal(await page.$eval('body', (e) => e.dataset.state), 'ready', status);
+        t.diagnostic(`picked ${status}`);
+      }
 
       assert.deepEqual(errors, [], 'no console errors or failed requests');
       assert.deepEqual(offDisk, [], 'every request is to the disk');
