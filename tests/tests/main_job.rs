@@ -289,6 +289,16 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         "{md}"
     );
     assert!(!md.contains("Could not read"), "{md}");
+    // The viewer beside it (docs/report.md, "The viewer"), linked from index.html.
+    assert!(html.contains("<a href=\"viewer.html\">"), "no viewer link");
+    let viewer = std::fs::read_to_string(report.join("viewer.html")).unwrap();
+    for scene in SCENES {
+        assert!(
+            viewer.contains(&format!("\"name\":\"{scene}\"")),
+            "{scene} not in viewer.html"
+        );
+    }
+    assert!(report.join("viewer-data/viewer.js").is_file());
 
     let second = run();
     let log2 = String::from_utf8_lossy(&second.stdout).into_owned();

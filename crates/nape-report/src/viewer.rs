@@ -158,9 +158,10 @@ pub fn build(artifacts: &Path, title: &str, scenes: &[String]) -> Viewer {
         }
         listed.push(scene);
     }
-    let html = TEMPLATE
-        .replace("{{title}}", &esc(title))
-        .replace("{{scenes}}", &script_json(&serde_json::Value::from(entries)));
+    let html = TEMPLATE.replace("{{title}}", &esc(title)).replace(
+        "{{scenes}}",
+        &script_json(&serde_json::Value::from(entries)),
+    );
     files.push(("viewer.html".into(), html.into_bytes()));
     Viewer {
         scenes: listed,
@@ -196,7 +197,7 @@ mod tests {
     /// A glTF binary with a JSON chunk and a 16-byte BIN chunk of zeros.
     fn glb(json: &str) -> Vec<u8> {
         let mut j = json.as_bytes().to_vec();
-        while j.len() % 4 != 0 {
+        while !j.len().is_multiple_of(4) {
             j.push(b' ');
         }
         let bin = [0u8; 16];
@@ -258,7 +259,13 @@ mod tests {
         );
         assert!(v.problems.is_empty(), "{:?}", v.problems);
         assert_eq!(v.scenes[0].glb_bytes, Some(bytes.len()));
-        assert!(v.scenes[1].missing.as_deref().unwrap().contains("motion.glb"));
+        assert!(
+            v.scenes[1]
+                .missing
+                .as_deref()
+                .unwrap()
+                .contains("motion.glb")
+        );
         let file = |n: &str| {
             let (_, b) = v.files.iter().find(|(f, _)| f == n).unwrap();
             String::from_utf8(b.clone()).unwrap()
@@ -276,7 +283,10 @@ mod tests {
         let decoded = base64::engine::general_purpose::STANDARD
             .decode(b64)
             .unwrap();
-        assert_eq!(decoded, bytes, "the embedded glb is the file, byte for byte");
+        assert_eq!(
+            decoded, bytes,
+            "the embedded glb is the file, byte for byte"
+        );
         assert!(file("viewer-data/viewer.js").starts_with("/* nape viewer bundle: three "));
         assert!(!v.files.iter().any(|(f, _)| f.contains("jaw-open")));
     }
@@ -296,8 +306,16 @@ mod tests {
         );
         std::fs::write(sim.join("motion.glb"), b"not a glb").unwrap();
         let v = build(dir.path(), "t", &["rot".to_string()]);
-        assert!(v.problems[0].to_string().contains("not a valid glTF binary"));
-        std::fs::write(sim.join("motion.glb"), glb(&layout(&["bones", "skin"], false))).unwrap();
+        assert!(
+            v.problems[0]
+                .to_string()
+                .contains("not a valid glTF binary")
+        );
+        std::fs::write(
+            sim.join("motion.glb"),
+            glb(&layout(&["bones", "skin"], false)),
+        )
+        .unwrap();
         let v = build(dir.path(), "t", &["rot".to_string()]);
         assert!(v.problems[0].to_string().contains("no animation"));
         assert!(v.scenes[0].glb_bytes.is_none());
