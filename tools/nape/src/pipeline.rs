@@ -334,7 +334,12 @@ impl Pipeline {
             .map(|((name, file), baked)| self.sim_stage(name, file, baked))
             .collect();
         let exports: Vec<Stage> = sims.iter().map(export_stage).collect();
-        let report = self.report_stage(&cx, [&volume, &constraints, &skin, &bake, &check], &sims);
+        let report = self.report_stage(
+            &cx,
+            [&volume, &constraints, &skin, &bake, &check],
+            &sims,
+            &exports,
+        );
         stages.extend([clean, fit, volume, constraints, skin, bake, check]);
         stages.extend(scene_bakes);
         stages.extend(sims);
@@ -486,9 +491,16 @@ impl Pipeline {
 
     /// `nape-report --artifacts <OUT> --out <OUT>/report --scene <name>... [--view-width W]`:
     /// keyed by the small files it reads (reports, summaries, the `.pvd` indexes and the
-    /// stage timings); the MCAP and VTU files it also reads are named by `summary.json`
-    /// and `frames.pvd`, which change whenever a simulation reruns.
-    fn report_stage(&self, cx: &Paths<'_>, reads: [&Stage; 5], sims: &[Stage]) -> Stage {
+    /// stage timings) and by each scene's `motion.glb`, which the viewer embeds; the MCAP
+    /// and VTU files it also reads are named by `summary.json` and `frames.pvd`, which
+    /// change whenever a simulation reruns.
+    fn report_stage(
+        &self,
+        cx: &Paths<'_>,
+        reads: [&Stage; 5],
+        sims: &[Stage],
+        exports: &[Stage],
+    ) -> Stage {
         let out_dir = cx.out.join("report");
         let mut args = vec![
             "--artifacts".into(),
@@ -515,6 +527,7 @@ impl Pipeline {
         for sim in sims {
             inputs.extend(["summary.json", "frames.pvd", "lbs.json"].map(|f| sim.out_dir.join(f)));
         }
+        inputs.extend(exports.iter().map(|e| e.outputs[0].clone()));
         Stage::new("report", "nape-report", args, inputs, out_dir)
     }
 
@@ -1003,6 +1016,12 @@ mod tests {
         assert!(
             !report.inputs.iter().any(|i| i.ends_with("trajectory.mcap")),
             "the report is keyed by the summaries, not the recordings"
+        );
+        assert!(
+            report
+                .inputs
+                .contains(&PathBuf::from("/o/sim/jaw/motion.glb")),
+            "the viewer embeds each scene's motion.glb"
         );
     }
 
