@@ -27,12 +27,20 @@ const $ = (id) => document.getElementById(id);
 const state = {
   scenes: JSON.parse($('nape-scenes').textContent),
   pending: new Map(), // scene name -> resolve(base64) of a data script being loaded
-  loaded: null, // { name, root, layers, mixer, action, times, clip }
+  glb: new Map(), // scene name -> its glb bytes, once loaded
+  loaded: null, // { name, root, layers, mixer, action, times }
   playing: true,
   loadToken: 0,
 };
 
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+let renderer;
+try {
+  renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+} catch (e) {
+  $('status').textContent = `This browser cannot draw WebGL: ${e.message ?? e}`;
+  document.body.dataset.state = 'error';
+  throw e;
+}
 renderer.setPixelRatio(window.devicePixelRatio);
 renderer.setClearColor(BACKGROUND, 1);
 $('view').appendChild(renderer.domElement);
@@ -65,6 +73,7 @@ window.napeViewerData = (name, base64) => {
 
 /** Loads a scene's data script (once) and returns its glb bytes. */
 function sceneBytes(entry) {
+  if (state.glb.has(entry.name)) return Promise.resolve(state.glb.get(entry.name));
   return new Promise((resolve, reject) => {
     state.pending.set(entry.name, resolve);
     const s = document.createElement('script');
@@ -78,6 +87,7 @@ function sceneBytes(entry) {
     const bin = atob(base64);
     const bytes = new Uint8Array(bin.length);
     for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    state.glb.set(entry.name, bytes.buffer);
     return bytes.buffer;
   });
 }
@@ -177,7 +187,7 @@ async function showScene(name) {
     action.play();
     const times = frameTimes(clip);
     scene.add(root);
-    state.loaded = { name, root, layers, mixer, action, times, clip };
+    state.loaded = { name, root, layers, mixer, action, times };
     const slider = $('timeline');
     slider.max = String(times.length - 1);
     $('layer-springs').disabled = !layers.springs;

@@ -188,19 +188,20 @@ for (const dir of reports) {
       assert.ok(b.skin < left.skin / 4, `without the skins: ${JSON.stringify(b)} against ${msg}`);
       assert.ok(b.drawn > 0.02, `bones and muscles remain: ${JSON.stringify(b)}`);
 
-      // The scene picker: the last scene with motion loads and plays from its start.
+      // The scene picker: the last scene with motion loads, then the first again (kept).
       const scenes = listedScenes(dir).filter((s) => s.data);
       if (scenes.length > 1) {
-        const last = scenes[scenes.length - 1].name;
-        await page.select('#scene', last);
-        await page.waitForFunction(
-          (n) => document.body.dataset.state !== 'loading' &&
-            document.getElementById('status').textContent.startsWith(`${n}:`),
-          { timeout: 120_000 }, last,
-        );
-        const status = await page.$eval('#status', (e) => e.textContent);
-        assert.equal(await page.$eval('body', (e) => e.dataset.state), 'ready', status);
-        t.diagnostic(`picked ${status}`);
+        for (const { name } of [scenes[scenes.length - 1], scenes[0]]) {
+          await page.select('#scene', name);
+          await page.waitForFunction(
+            (n) => document.body.dataset.state !== 'loading' &&
+              document.getElementById('status').textContent.startsWith(`${n}:`),
+            { timeout: 120_000 }, name,
+          );
+          const status = await page.$eval('#status', (e) => e.textContent);
+          assert.equal(await page.$eval('body', (e) => e.dataset.state), 'ready', status);
+          t.diagnostic(`picked ${status}`);
+        }
       }
 
       assert.deepEqual(errors, [], 'no console errors or failed requests');
