@@ -41,9 +41,9 @@ if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
 fi
 
 # The viewer (report/viewer.html; docs/report.md, "The viewer"): the committed bundle is
-# current, and the page plays in headless Chromium, on fixture motion over the test models'
-# meshes (viewer/test/make_motion_glb.py) and, when nape-export wrote motion.glb, on the
-# test models' own report.
+# current, and the page plays in headless Chromium, on the test models' own report (the
+# export stage's motion.glb) and on fixture motion over their meshes
+# (viewer/test/make_motion_glb.py, independent of nape-export).
 echo "-- [+${SECONDS}s] viewer: bundle check and headless Chromium"
 fixture=target/test-models/viewer-fixture
 rm -rf "$fixture"
@@ -53,9 +53,5 @@ rm -rf "$fixture/report"
 .venv/bin/python viewer/test/make_motion_glb.py --artifacts "$fixture" --scene flexion \
   --out "$fixture/sim/flexion/motion.glb"
 target/release/nape-report --artifacts "$fixture" --out "$fixture/report" --scene flexion >/dev/null
-reports="$(pwd)/$fixture/report"
-if compgen -G "$models/default/sim/*/motion.glb" >/dev/null; then
-  reports="$reports:$(pwd)/$models/default/report"
-fi
-NAPE_VIEWER_REPORTS="$reports" npm --prefix viewer test
+NAPE_VIEWER_REPORTS="$(pwd)/$models/default/report:$(pwd)/$fixture/report" npm --prefix viewer test
 echo "-- [+${SECONDS}s] viewer tests done"
