@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-/// Writes the report of a nape pipeline run: index.html, index.md and PNGs.
+/// Writes the report of a nape pipeline run: index.html, index.md, PNGs and viewer.html.
 #[derive(Parser, Debug)]
 #[command(name = "nape-report", version, about)]
 struct Args {
