@@ -17,7 +17,7 @@ use std::time::Instant;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
 use nape_runtime::fem::{
-    Element, ElementEval, ElementKind, Material, Tangent, polar_decomposition,
+    Element, ElementEval, ElementKind, Material, Tangent, polar_decomposition, polar_rotation,
 };
 use nape_runtime::hill::PeckMuscle;
 use nape_runtime::spring::Spring;
@@ -102,6 +102,9 @@ fn elements(c: &mut Criterion) {
     let f = nalgebra::Matrix3::new(0.9, 0.2, -0.1, -0.3, 1.1, 0.05, 0.1, 0.2, 0.8);
     bench(c, "polar decomposition", || {
         black_box(polar_decomposition(black_box(&f)));
+    });
+    bench(c, "polar rotation (Newton)", || {
+        black_box(polar_rotation(black_box(&f)));
     });
     bench(c, "nalgebra svd", || {
         black_box(black_box(&f).svd(true, true));

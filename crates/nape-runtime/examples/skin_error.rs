@@ -1,9 +1,42 @@
 //! RMS skin error of a run against a reference run at dt/32 with Newton iterations to
 //! convergence (the figure issue 6 asks for): `cargo run --release -p nape-runtime --example
-//! skin_error -- FILE [seconds] [dt] [be|tr] [newton]`. Reads the model file (the runtime
-//! library reads none).
+//! skin_error -- FILE [seconds] [dt] [be|tr] [newton]`. Reads the model
+//! file (the runtime library reads none). `NAPE_REFERENCE=PATH` keeps the reference run's
+//! skin frames in PATH (raw little-endian f64) and reuses them when PATH exists;
+//! `NAPE_REFERENCE_SUBSTEPS` (32) and `NAPE_REFERENCE_NEWTON` (20) change the reference
+//! (1 and 0: the direct solve at the same step, to isolate a solver's own error).
 
 use nape_runtime::{Integrator, Options, World};
+
+type Frames = Vec<Vec<[f64; 3]>>;
+
+/// An environment variable's value, or `default` when unset or unparsable.
+fn env_or(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// The reference frames from `path`, if it holds `frames` frames of `vertices` vertices.
+fn load_reference(path: &str, frames: usize, vertices: usize) -> Option<Frames> {
+    let bytes = std::fs::read(path).ok()?;
+    if bytes.len() != frames * vertices * 24 {
+        return None;
+    }
+    let mut values = bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")));
+    Some(
+        (0..frames)
+            .map(|_| {
+                (0..vertices)
+                    .map(|_| [0; 3].map(|_| values.next().expect("sized above")))
+                    .collect()
+            })
+            .collect(),
+    )
+}
 
 fn run(
     model: &nape_format::Model,
@@ -43,17 +76,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let frames = (seconds / dt).round() as usize;
     let reference = Options {
         integrator: Integrator::BackwardEuler,
-        newton_iterations: 20,
+        newton_iterations: env_or("NAPE_REFERENCE_NEWTON", 20),
         newton_tolerance: 1e-9,
         end_of_step_evaluation: false,
         ..Options::default()
     };
-    let t = std::time::Instant::now();
-    let want = run(&model, reference, dt / 32.0, frames, 32)?;
-    eprintln!(
-        "reference: {frames} frames x 32 substeps in {:.1} s",
-        t.elapsed().as_secs_f64()
-    );
+    let cache = std::env::var("NAPE_REFERENCE").ok();
+    let vertices = model.skin.vertices.len();
+    let want = match cache
+        .as_deref()
+        .and_then(|p| load_reference(p, frames, vertices))
+    {
+        Some(w) => w,
+        None => {
+            let t = std::time::Instant::now();
+            let sub = env_or("NAPE_REFERENCE_SUBSTEPS", 32);
+            let want = run(&model, reference, dt / sub as f64, frames, sub)?;
+            eprintln!(
+                "reference: {frames} frames x {sub} substeps in {:.1} s",
+                t.elapsed().as_secs_f64()
+            );
+            if let Some(p) = &cache {
+                let bytes: Vec<u8> = want
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect();
+                std::fs::write(p, bytes)?;
+            }
+            want
+        }
+    };
     let test = Options {
         integrator,
         newton_iterations: newton,

@@ -347,6 +347,48 @@ pub fn polar_decomposition(f: &Matrix3<f64>) -> Polar {
     }
 }
 
+/// The rotation of the polar decomposition of `f` by Newton's iteration
+/// `X ← (X + X⁻ᵀ) / 2` from `X = F` (Higham 1986), which keeps the rotation and maps each
+/// singular value `σ ↦ (σ + 1/σ) / 2`, so that it converges quadratically whatever the
+/// rotation: about five iterations for strains of a few percent, each one a 3×3 cofactor
+/// matrix — a third of [`polar_decomposition`]'s cost. `None` when `det F ≤ 0` (the
+/// inversion fix needs the SVD) or after 12 iterations (a nearly flat element).
+pub fn polar_rotation(f: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let mut x = *f;
+    for _ in 0..12 {
+        let c = cofactor(&x);
+        // det X along the first row: X⁻ᵀ = cof(X) / det X.
+        let det = x[(0, 0)] * c[(0, 0)] + x[(0, 1)] * c[(0, 1)] + x[(0, 2)] * c[(0, 2)];
+        if det.is_nan() || det <= 0.0 {
+            return None;
+        }
+        let next = (x + c / det) * 0.5;
+        let change = (next - x).norm_squared();
+        x = next;
+        // The error after this iteration is about the square of the change.
+        if change <= 1e-26 {
+            return Some(x);
+        }
+    }
+    None
+}
+
+/// The cofactor matrix of `m` (`cof(M) = det M · M⁻ᵀ`).
+fn cofactor(m: &Matrix3<f64>) -> Matrix3<f64> {
+    let a = |r: usize, c: usize| m[(r, c)];
+    Matrix3::new(
+        a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1),
+        a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2),
+        a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0),
+        a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2),
+        a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0),
+        a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1),
+        a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1),
+        a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2),
+        a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0),
+    )
+}
+
 /// `F = U diag(σ) Vᵀ` with proper rotations `U`, `V`, `|σ₀| ≥ |σ₁| ≥ |σ₂|` and only `σ₂`
 /// possibly negative (see [`polar_decomposition`]); also the number of Jacobi sweeps run.
 fn svd3(f: &Matrix3<f64>) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>, usize) {
@@ -448,8 +490,12 @@ pub struct ElementEval {
     /// The tangent stiffness `−∂fᵢ/∂xⱼ` in N/m, block `(i, j)` at `i * nodes + j` (first
     /// `nodes²` entries; left untouched with [`Tangent::None`]).
     pub tangent: [Matrix3<f64>; MAX_NODES * MAX_NODES],
-    /// The polar decomposition of the centroid deformation gradient.
-    pub polar: Polar,
+    /// The rotation `R` of the centroid deformation gradient's polar decomposition.
+    pub rotation: Matrix3<f64>,
+    /// The full polar decomposition (SVD) of the centroid deformation gradient: always from
+    /// [`Element::corotated`]; from [`Element::corotated_force`] only when the element was
+    /// inverted or nearly flat (else `None`).
+    pub polar: Option<Polar>,
     /// The smallest `det F` over the centroid and the Gauss points.
     pub min_det_f: f64,
 }
@@ -460,7 +506,8 @@ impl Default for ElementEval {
             nodes: 0,
             forces: [Vector3::zeros(); MAX_NODES],
             tangent: [Matrix3::zeros(); MAX_NODES * MAX_NODES],
-            polar: polar_decomposition(&Matrix3::identity()),
+            rotation: Matrix3::identity(),
+            polar: None,
             min_det_f: 1.0,
         }
     }
@@ -655,35 +702,15 @@ impl Element {
     /// asked, a tangent; see the module documentation. Inverted elements are reported in
     /// `out` ([`ElementEval::inverted`]) and get finite forces that push them back.
     pub fn corotated(&self, x: &[Point3<f64>], tangent: Tangent, out: &mut ElementEval) {
-        let n = self.kind.node_count();
-        out.nodes = n;
         let f = self.deformation_gradient(x);
         let polar = polar_decomposition(&f);
-        let mut min_det = polar.det_f;
-        if self.kind != ElementKind::Tet4 {
-            for q in 0..self.quadrature_count() {
-                min_det = min_det.min(self.deformation_gradient_at(q, x).determinant());
-            }
-        }
-        out.min_det_f = min_det;
-        out.polar = polar;
+        out.polar = Some(polar);
+        let mut z = [Vector3::zeros(); MAX_NODES];
+        let mut p = [Vector3::zeros(); MAX_NODES];
+        self.rotated_force(x, polar.rotation, polar.det_f, out, &mut z, &mut p);
+        let n = self.kind.node_count();
         let r = polar.rotation;
         let rt = r.transpose();
-        let mut z = [Vector3::zeros(); MAX_NODES];
-        let mut y = [Vector3::zeros(); MAX_NODES];
-        for k in 0..n {
-            z[k] = rt * x[k].coords;
-            y[k] = z[k] - self.rest[k];
-        }
-        let mut p = [Vector3::zeros(); MAX_NODES];
-        for i in 0..n {
-            let mut pi = Vector3::zeros();
-            for j in 0..n {
-                pi += self.stiffness[i * n + j] * y[j];
-            }
-            p[i] = pi;
-            out.forces[i] = -(r * pi);
-        }
         match tangent {
             Tangent::None => {}
             Tangent::Warped => {
@@ -725,6 +752,64 @@ impl Element {
                     }
                 }
             }
+        }
+    }
+
+    /// The corotated elastic force alone (no tangent), as [`Element::corotated`] with
+    /// [`Tangent::None`], its rotation by Newton's polar iteration ([`polar_rotation`]) and
+    /// by the SVD only for inverted or nearly flat elements: the runtime's per-step path.
+    pub fn corotated_force(&self, x: &[Point3<f64>], out: &mut ElementEval) {
+        let f = self.deformation_gradient(x);
+        let (rotation, det_f) = match polar_rotation(&f) {
+            Some(r) => {
+                out.polar = None;
+                (r, f.determinant())
+            }
+            None => {
+                let polar = polar_decomposition(&f);
+                out.polar = Some(polar);
+                (polar.rotation, polar.det_f)
+            }
+        };
+        let mut z = [Vector3::zeros(); MAX_NODES];
+        let mut p = [Vector3::zeros(); MAX_NODES];
+        self.rotated_force(x, rotation, det_f, out, &mut z, &mut p);
+    }
+
+    /// Forces `−R K (Rᵀ x − X)` for the rotation `r` into `out` (with the rotation, node
+    /// count and smallest `det F`); leaves `Rᵀ xₖ` in `z` and `K (Rᵀ x − X)` in `p`.
+    fn rotated_force(
+        &self,
+        x: &[Point3<f64>],
+        r: Matrix3<f64>,
+        det_f: f64,
+        out: &mut ElementEval,
+        z: &mut [Vector3<f64>; MAX_NODES],
+        p: &mut [Vector3<f64>; MAX_NODES],
+    ) {
+        let n = self.kind.node_count();
+        out.nodes = n;
+        let mut min_det = det_f;
+        if self.kind != ElementKind::Tet4 {
+            for q in 0..self.quadrature_count() {
+                min_det = min_det.min(self.deformation_gradient_at(q, x).determinant());
+            }
+        }
+        out.min_det_f = min_det;
+        out.rotation = r;
+        let rt = r.transpose();
+        let mut y = [Vector3::zeros(); MAX_NODES];
+        for k in 0..n {
+            z[k] = rt * x[k].coords;
+            y[k] = z[k] - self.rest[k];
+        }
+        for i in 0..n {
+            let mut pi = Vector3::zeros();
+            for j in 0..n {
+                pi += self.stiffness[i * n + j] * y[j];
+            }
+            p[i] = pi;
+            out.forces[i] = -(r * pi);
         }
     }
 
@@ -931,6 +1016,98 @@ mod tests {
         }
         // Jacobi converges quadratically: a handful of sweeps, never the cap.
         assert!(most_sweeps <= 6, "{most_sweeps} sweeps");
+    }
+
+    #[test]
+    fn newton_polar_rotation_agrees_with_the_svd_and_refuses_inverted_elements() {
+        let mut seed = 7;
+        let (mut agreed, mut refused) = (0, 0);
+        for k in 0..4000 {
+            // Random matrices, and element-like ones: a rotation times a stretch of a few
+            // percent.
+            let f = if k % 2 == 0 {
+                matrix(&mut seed)
+            } else {
+                let axis = Vector3::new(0.3, -0.5, 0.8) + matrix(&mut seed).column(0);
+                let r = nalgebra::Rotation3::new(axis * 1.7).into_inner();
+                r * (Matrix3::identity() + matrix(&mut seed) * 0.05)
+            };
+            let p = polar_decomposition(&f);
+            match polar_rotation(&f) {
+                Some(r) => {
+                    assert!(p.det_f > 0.0, "{f}");
+                    assert!(
+                        (r - p.rotation).norm() < 1e-10 / p.singular_values[2],
+                        "{f}"
+                    );
+                    assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-13);
+                    agreed += 1;
+                }
+                None => {
+                    // Inverted elements fall back to the SVD, and matrices far from a
+                    // rotation (Newton's 12 iterations reach a condition number of about
+                    // 50), never an element-like one.
+                    let s = p.singular_values;
+                    assert!(p.det_f <= 0.0 || (k % 2 == 0 && s[0] > 20.0 * s[2]), "{f}");
+                    refused += 1;
+                }
+            }
+        }
+        assert!(
+            agreed > 2500 && refused > 500,
+            "{agreed} agreed, {refused} refused"
+        );
+        assert!(polar_rotation(&Matrix3::from_diagonal(&Vector3::new(2.0, 1.0, -0.5))).is_none());
+    }
+
+    #[test]
+    fn corotated_force_equals_the_svd_path() {
+        let material = Material {
+            youngs_modulus: 50e6,
+            poisson_ratio: 0.4,
+            density: 1060.0,
+        };
+        let mut seed = 3;
+        for kind in ElementKind::ALL {
+            let corners: &[[f64; 3]] = match kind {
+                ElementKind::Tet4 => &[[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]],
+                // VTK order: triangle 0-1-2 faces away from 3-4-5.
+                ElementKind::Wedge6 => &[
+                    [0., 0., 0.],
+                    [0., 1., 0.],
+                    [1., 0., 0.],
+                    [0., 0., 1.],
+                    [0., 1., 1.],
+                    [1., 0., 1.],
+                ],
+                ElementKind::Hex8 => &[
+                    [0., 0., 0.],
+                    [1., 0., 0.],
+                    [1., 1., 0.],
+                    [0., 1., 0.],
+                    [0., 0., 1.],
+                    [1., 0., 1.],
+                    [1., 1., 1.],
+                    [0., 1., 1.],
+                ],
+            };
+            let rest: Vec<Point3<f64>> = corners.iter().map(|&c| Point3::from(c) * 0.01).collect();
+            let e = Element::new(kind, &rest, &material).expect("reference element");
+            let r = nalgebra::Rotation3::new(Vector3::new(0.4, 1.1, -0.7)).into_inner();
+            let x: Vec<Point3<f64>> = rest
+                .iter()
+                .map(|p| Point3::from(r * (p.coords + matrix(&mut seed).column(0) * 2e-4)))
+                .collect();
+            let (mut a, mut b) = (ElementEval::default(), ElementEval::default());
+            e.corotated(&x, Tangent::None, &mut a);
+            e.corotated_force(&x, &mut b);
+            assert!(b.polar.is_none(), "{kind:?} took the SVD fallback");
+            assert!((a.rotation - b.rotation).norm() < 1e-12, "{kind:?}");
+            for k in 0..kind.node_count() {
+                assert!((a.forces[k] - b.forces[k]).norm() < 1e-9 * a.forces[k].norm().max(1.0));
+            }
+            assert_eq!(a.min_det_f, b.min_det_f);
+        }
     }
 
     #[test]

@@ -53,8 +53,6 @@ use nape_format::{Anchor, BindingKind, JointKind, Model, Motion};
 use nape_linalg::Adder;
 use nape_linalg::{Assembly, Ldlt, LinalgError, gmres};
 
-#[cfg(feature = "fem")]
-use crate::fem::Tangent;
 use crate::fem::{self, Element, ElementEval, Rayleigh};
 use crate::hill::PeckMuscle;
 use crate::math::{
@@ -252,6 +250,8 @@ pub struct StepReport {
     pub newton_update: f64,
     /// GMRES iterations over the step.
     pub linear_iterations: usize,
+    /// Largest relative residual `|b − A x| / |b|` of the step's linear solves.
+    pub linear_residual: f64,
     /// Numeric factorizations over the step.
     pub factorizations: usize,
     /// Joint-limit rows active at the end of the step.
@@ -2153,6 +2153,7 @@ impl World {
         } else {
             report.solve_seconds += t.elapsed().as_secs_f64();
         }
+        report.linear_residual = report.linear_residual.max(info.relative_residual);
         if !info.converged || sol.iter().any(|s| !s.is_finite()) {
             return Err(RuntimeError::LinearNotConverged {
                 residual: info.relative_residual,
@@ -2655,11 +2656,11 @@ fn fe_chunk<A: Adder>(
         }
         // Forces and rotation only: the tangent `R K Rᵀ` is applied and assembled below in
         // the rotated frame, lower blocks only (it is symmetric).
-        e.element.corotated(&xs[..n], Tangent::None, eval);
+        e.element.corotated_force(&xs[..n], eval);
         if eval.inverted() {
             inverted += 1;
         }
-        let rot = eval.polar.rotation;
+        let rot = eval.rotation;
         let rt = rot.transpose();
         if let Some(r) = out.node_rot.as_deref_mut() {
             for k in 0..n {

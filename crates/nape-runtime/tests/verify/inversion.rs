@@ -47,7 +47,7 @@ fn check(kind: ElementKind, x: Vec<Point3<f64>>, e: &Element, what: &str) {
     let n = kind.node_count();
     assert!(eval.inverted(), "{kind:?} {what}: not reported inverted");
     assert!(
-        (eval.polar.rotation.determinant() - 1.0).abs() < 1e-12,
+        (eval.rotation.determinant() - 1.0).abs() < 1e-12,
         "{kind:?} {what}"
     );
     for i in 0..n {
@@ -75,7 +75,12 @@ fn check(kind: ElementKind, x: Vec<Point3<f64>>, e: &Element, what: &str) {
             .map(|(p, f)| p + f * (s * h / fmax))
             .collect()
     };
-    let rate = inverted_stretch(e, &shift(1.0)) - eval.polar.singular_values.min();
+    let rate = inverted_stretch(e, &shift(1.0))
+        - eval
+            .polar
+            .expect("corotated computes the SVD")
+            .singular_values
+            .min();
     if what != "flat" {
         assert!(
             rate > 0.0,

@@ -111,7 +111,7 @@ fn rayleigh_damping_matrix_matches_finite_differences() {
         let x = deformed(&rest, &mut rng, 0.01);
         let mut eval = ElementEval::default();
         e.corotated(&x, Tangent::None, &mut eval);
-        let r = eval.polar.rotation;
+        let r = eval.rotation;
         let n = kind.node_count();
         let v: Vec<Vector3<f64>> = (0..n).map(|_| rng.vector()).collect();
         let mut f = [Vector3::zeros(); 8];

@@ -44,7 +44,7 @@ proptest! {
         e.corotated(&x, Tangent::None, &mut eval);
         let corotated = relative(&e, &eval.forces);
         prop_assert!(corotated < 1e-10, "{kind:?} corotated {corotated:e}");
-        prop_assert!((eval.polar.rotation - r).norm() < 1e-9);
+        prop_assert!((eval.rotation - r).norm() < 1e-9);
         prop_assert!(!eval.inverted());
         let mut lin = [Vector3::zeros(); 8];
         e.linear_force(&x, &mut lin);
