@@ -1,12 +1,13 @@
 //! RMS skin error of a run against a reference run at dt/32 with Newton iterations to
 //! convergence (the figure issue 6 asks for): `cargo run --release -p nape-runtime --example
-//! skin_error -- FILE [seconds] [dt] [be|tr] [newton]`. Reads the model
+//! skin_error -- FILE [seconds] [dt] [be|tr] [newton] [direct|stale:N]`. Reads the model
 //! file (the runtime library reads none). `NAPE_REFERENCE=PATH` keeps the reference run's
 //! skin frames in PATH (raw little-endian f64) and reuses them when PATH exists;
 //! `NAPE_REFERENCE_SUBSTEPS` (32) and `NAPE_REFERENCE_NEWTON` (20) change the reference
-//! (1 and 0: the direct solve at the same step, to isolate a solver's own error).
+//! (1 and 0: the direct solve at the same step, to isolate a solver's own error);
+//! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps.
 
-use nape_runtime::{Integrator, Options, World};
+use nape_runtime::{Integrator, LinearSolver, Options, World};
 
 type Frames = Vec<Vec<[f64; 3]>>;
 
@@ -72,6 +73,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => Integrator::BackwardEuler,
     };
     let newton: usize = args.get(5).map_or(Ok(0), |s| s.parse())?;
+    // `stale:N`: the factor refreshed every N steps, GMRES to NAPE_STALE_TOL (1e-8) between.
+    let linear_solver = match args.get(6) {
+        Some(s) if s.starts_with("stale") => LinearSolver::StaleFactor {
+            refactor_every: s.trim_start_matches("stale:").parse().unwrap_or(1),
+            max_iterations: 30,
+            tolerance: std::env::var("NAPE_STALE_TOL")
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(1e-8),
+        },
+        _ => LinearSolver::Direct,
+    };
     let model = nape_format::read_file(std::path::Path::new(path))?;
     let frames = (seconds / dt).round() as usize;
     let reference = Options {
@@ -112,10 +125,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         integrator,
         newton_iterations: newton,
         newton_tolerance: 1e-9,
+        linear_solver,
         end_of_step_evaluation: false,
         ..Options::default()
     };
-    let got = run(&model, test, dt, frames, 1)?;
+    let k = env_or("NAPE_TEST_SUBSTEPS", 1);
+    let got = run(&model, test, dt / k as f64, frames, k)?;
     let (mut sum, mut count, mut max): (f64, usize, f64) = (0.0, 0, 0.0);
     let mut moved: f64 = 0.0;
     for (g, w) in got.iter().zip(&want) {
@@ -125,6 +140,56 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             count += 1;
             max = max.max(d2.sqrt());
         }
+    }
+    // The error by what carries each vertex: a static binding, a rigid body, an FE body.
+    let carrier = |v: usize| -> String {
+        let b = &model.skin.bindings[v];
+        let kind = if b.kind == nape_format::BindingKind::Static {
+            "static"
+        } else {
+            "bound"
+        };
+        let on = match model.anchors.get(b.anchor as usize) {
+            Some(nape_format::Anchor::Rigid { body, .. }) => model.bodies[*body as usize].name.clone(),
+            Some(nape_format::Anchor::FeElement { fe_body, .. })
+            | Some(nape_format::Anchor::FeNode { fe_body, .. }) => {
+                model.fe_bodies[*fe_body as usize].name.clone()
+            }
+            _ => "world".into(),
+        };
+        format!("{kind} to {on}")
+    };
+    let mut groups: std::collections::BTreeMap<String, (f64, usize, f64)> = Default::default();
+    for (g, w) in got.iter().zip(&want) {
+        for (v, (a, b)) in g.iter().zip(w).enumerate() {
+            let d2 = (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>();
+            let e = groups.entry(carrier(v)).or_default();
+            e.0 += d2;
+            e.1 += 1;
+            e.2 = e.2.max(d2.sqrt());
+        }
+    }
+    let per_frame: Vec<String> = got
+        .iter()
+        .zip(&want)
+        .step_by((got.len() / 12).max(1))
+        .map(|(g, w)| {
+            let s: f64 = g
+                .iter()
+                .zip(w)
+                .map(|(a, b)| (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>())
+                .sum();
+            format!("{:.2}", 1e3 * (s / g.len().max(1) as f64).sqrt())
+        })
+        .collect();
+    eprintln!("  RMS by frame (mm, every {}th): {}", (got.len() / 12).max(1), per_frame.join(" "));
+    for (name, (sum, count, max)) in &groups {
+        eprintln!(
+            "  {name}: {} vertices, RMS {:.4} mm, max {:.4} mm",
+            count / got.len().max(1),
+            1e3 * (sum / *count as f64).sqrt(),
+            1e3 * max
+        );
     }
     for (a, b) in want.last().into_iter().flatten().zip(&want[0]) {
         moved = moved.max((0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt());
