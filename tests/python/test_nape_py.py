@@ -174,6 +174,19 @@ def test_inputs_reach_the_world(jaw_path):
     world.step(DT)
     assert world.joint_angles(name)[0] == pytest.approx(0.02, abs=1e-9)
     world.clear_joint_values(driven[0])
+    # A constant external force moves the particle it is on, and clearing it stops it.
+    pushed = model.world()
+    pushed.set_particle_force(0, [0.0, 0.0, 5.0])
+    free = model.world()
+    for _ in range(3):
+        pushed.step(DT)
+        free.step(DT)
+    assert pushed.particle_positions()[0][2] > free.particle_positions()[0][2] + 1e-6
+    pushed.clear_external_forces()
+    with pytest.raises(ValueError, match="particle"):
+        pushed.set_particle_force(10**9, [0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match="not finite"):
+        pushed.set_particle_force(0, [float("nan"), 0.0, 0.0])
     if model.actuator_names:
         world.set_activation(model.actuator_names[0], 0.4)
         assert world.activations()[0] == 0.4

@@ -356,6 +356,25 @@ NapeStatus nape_world_set_joint_values(NapeWorld *world, size_t joint, const dou
 NapeStatus nape_world_clear_joint_values(NapeWorld *world, size_t joint);
 
 /**
+ * Applies a constant external force `force[3]` (N, world frame) to particle `particle`
+ * (FE nodes first, then simulated skin vertices) at every step until it is replaced or
+ * [`nape_world_clear_external_forces`] is called.
+ *
+ * # Safety
+ * `world` is NULL or a live world used by no other thread now; `force` is NULL or valid
+ * for 3 reads.
+ */
+NapeStatus nape_world_set_particle_force(NapeWorld *world, size_t particle, const double *force);
+
+/**
+ * Removes every external force set by [`nape_world_set_particle_force`].
+ *
+ * # Safety
+ * `world` is NULL or a live world used by no other thread now.
+ */
+NapeStatus nape_world_clear_external_forces(NapeWorld *world);
+
+/**
  * Writes joint `joint`'s current angles (X-Y′-Z″ Euler angles; revolute: the angle, then
  * two zeros), rad, into `out[3]`.
  *

@@ -684,7 +684,49 @@ pub unsafe extern "C" fn nape_world_clear_joint_values(
     unsafe {
         with_world(world, |w| {
             index(joint, w.counts.joints, "joint")?;
-            w.world.clear_joint_values(joint);
+            w.world.clear_joint_values(joint)?;
+            Ok(())
+        })
+    }
+}
+
+/// Applies a constant external force `force[3]` (N, world frame) to particle `particle`
+/// (FE nodes first, then simulated skin vertices) at every step until it is replaced or
+/// [`nape_world_clear_external_forces`] is called.
+///
+/// # Safety
+/// `world` is NULL or a live world used by no other thread now; `force` is NULL or valid
+/// for 3 reads.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nape_world_set_particle_force(
+    world: *mut NapeWorld,
+    particle: usize,
+    force: *const f64,
+) -> NapeStatus {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_world(world, |w| {
+            if force.is_null() {
+                return Err(null("force"));
+            }
+            // SAFETY: non-NULL and valid for 3 reads (contract).
+            let f = std::slice::from_raw_parts(force, 3);
+            w.world.set_particle_force(particle, [f[0], f[1], f[2]])?;
+            Ok(())
+        })
+    }
+}
+
+/// Removes every external force set by [`nape_world_set_particle_force`].
+///
+/// # Safety
+/// `world` is NULL or a live world used by no other thread now.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn nape_world_clear_external_forces(world: *mut NapeWorld) -> NapeStatus {
+    // SAFETY: forwarded contract.
+    unsafe {
+        with_world(world, |w| {
+            w.world.clear_external_forces();
             Ok(())
         })
     }

@@ -229,6 +229,14 @@ fn bad_inputs_are_invalid_arguments_with_the_runtime_message() {
     let values = [f64::NAN, 0.0, 0.0];
     let s = unsafe { nape_world_set_joint_values(sample.world, 0, values.as_ptr()) };
     assert_eq!(s, NapeStatus::InvalidArgument);
+    let s = unsafe { nape_world_set_particle_force(sample.world, 0, values.as_ptr()) };
+    assert_eq!(s, NapeStatus::InvalidArgument);
+    assert!(last_error().contains("not finite"), "{}", last_error());
+    let s = unsafe { nape_world_set_particle_force(sample.world, 0, null()) };
+    assert_eq!(s, NapeStatus::NullPointer);
+    let s = unsafe { nape_world_set_particle_force(sample.world, usize::MAX, [0.0; 3].as_ptr()) };
+    assert_eq!(s, NapeStatus::InvalidArgument);
+    assert!(last_error().contains("particle"), "{}", last_error());
     let s =
         unsafe { nape_world_fe_nodes(sample.world, counts.fe_bodies, null_mut(), 0, null_mut()) };
     assert_eq!(s, NapeStatus::InvalidArgument);

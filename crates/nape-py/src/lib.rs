@@ -288,8 +288,21 @@ impl World {
     /// Returns joint `joint` to its scene track (or to zero without one).
     fn clear_joint_values(&mut self, joint: Item) -> PyResult<()> {
         let j = joint.resolve(&self.joints, "joint")?;
-        self.world.clear_joint_values(j);
-        Ok(())
+        self.world.clear_joint_values(j).map_err(runtime_err)
+    }
+
+    /// Applies a constant external force (N, world frame; three numbers) to particle
+    /// `particle` (FE nodes first, then simulated skin vertices) at every step until it is
+    /// replaced or `clear_external_forces` is called.
+    fn set_particle_force(&mut self, particle: usize, force: [f64; 3]) -> PyResult<()> {
+        self.world
+            .set_particle_force(particle, force)
+            .map_err(runtime_err)
+    }
+
+    /// Removes every external force.
+    fn clear_external_forces(&mut self) {
+        self.world.clear_external_forces();
     }
 
     /// Joint `joint`'s current angles (X-Y'-Z'' Euler angles; revolute: the angle, 0, 0),

@@ -150,7 +150,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "bound"
         };
         let on = match model.anchors.get(b.anchor as usize) {
-            Some(nape_format::Anchor::Rigid { body, .. }) => model.bodies[*body as usize].name.clone(),
+            Some(nape_format::Anchor::Rigid { body, .. }) => {
+                model.bodies[*body as usize].name.clone()
+            }
             Some(nape_format::Anchor::FeElement { fe_body, .. })
             | Some(nape_format::Anchor::FeNode { fe_body, .. }) => {
                 model.fe_bodies[*fe_body as usize].name.clone()
@@ -182,7 +184,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             format!("{:.2}", 1e3 * (s / g.len().max(1) as f64).sqrt())
         })
         .collect();
-    eprintln!("  RMS by frame (mm, every {}th): {}", (got.len() / 12).max(1), per_frame.join(" "));
+    eprintln!(
+        "  RMS by frame (mm, every {}th): {}",
+        (got.len() / 12).max(1),
+        per_frame.join(" ")
+    );
     for (name, (sum, count, max)) in &groups {
         eprintln!(
             "  {name}: {} vertices, RMS {:.4} mm, max {:.4} mm",

@@ -421,6 +421,9 @@ pub struct World {
     activation_override: Vec<Option<f64>>,
     activation_tracks: Vec<Option<(Vec<f64>, Vec<f64>)>>,
     skin_points: Vec<usize>,
+    /// External forces set by the caller: (first unknown of a particle or a dynamic body's
+    /// centre of mass, force in N, world frame).
+    external: Vec<(usize, Vector3<f64>)>,
     // system
     ndof: usize,
     rows: Vec<Row>,
@@ -939,6 +942,7 @@ impl World {
             limits,
             asm: None,
             ldlt: None,
+            external: Vec::new(),
             steps_since_factor: 0,
             force: vec![0.0; ndof],
             force0: vec![0.0; ndof],
@@ -1118,10 +1122,62 @@ impl World {
     }
 
     /// Returns joint `joint` to its scene track (or to zero without one).
-    pub fn clear_joint_values(&mut self, joint: usize) {
-        if let Some(o) = self.joint_override.get_mut(joint) {
-            *o = None;
+    pub fn clear_joint_values(&mut self, joint: usize) -> Result<(), RuntimeError> {
+        let joints = self.joint_override.len();
+        let o = self.joint_override.get_mut(joint).ok_or_else(|| {
+            RuntimeError::Input(format!("joint {joint} (the model has {joints} joints)"))
+        })?;
+        *o = None;
+        Ok(())
+    }
+
+    /// Applies a constant external force (N, world frame) to particle `particle` (FE nodes
+    /// first, then simulated skin vertices) at every step until it is replaced or
+    /// [`World::clear_external_forces`] is called. The energy check treats a world with
+    /// external forces as driven (their work is not booked).
+    pub fn set_particle_force(
+        &mut self,
+        particle: usize,
+        force: [f64; 3],
+    ) -> Result<(), RuntimeError> {
+        if particle >= self.x.len() {
+            return Err(RuntimeError::Input(format!(
+                "particle {particle} (the world has {} particles)",
+                self.x.len()
+            )));
         }
+        self.set_external(3 * particle, force)
+    }
+
+    /// Applies a constant external force (N, world frame) at the centre of mass of dynamic
+    /// body `body`, as [`World::set_particle_force`] does to a particle.
+    pub fn set_body_force(&mut self, body: usize, force: [f64; 3]) -> Result<(), RuntimeError> {
+        match self.bodies.get(body).and_then(|b| b.dof) {
+            Some(dof) => self.set_external(dof, force),
+            None => Err(RuntimeError::Input(format!(
+                "body {body} is not a dynamic body"
+            ))),
+        }
+    }
+
+    /// Removes every external force.
+    pub fn clear_external_forces(&mut self) {
+        self.external.clear();
+        self.invalidate();
+    }
+
+    fn set_external(&mut self, dof: usize, force: [f64; 3]) -> Result<(), RuntimeError> {
+        if force.iter().any(|f| !f.is_finite()) {
+            return Err(RuntimeError::Input(format!(
+                "external force {force:?} is not finite"
+            )));
+        }
+        match self.external.iter_mut().find(|(d, _)| *d == dof) {
+            Some(e) => e.1 = v3(force),
+            None => self.external.push((dof, v3(force))),
+        }
+        self.invalidate();
+        Ok(())
     }
 
     /// Sets the activation of actuator `actuator` (0 to 1), overriding the scene's track.
@@ -1237,6 +1293,31 @@ impl World {
     /// Number of particles (FE nodes, then simulated skin vertices).
     pub fn particle_count(&self) -> usize {
         self.x.len()
+    }
+
+    /// Number of rigid bodies (the model's, in its order).
+    pub fn body_count(&self) -> usize {
+        self.bodies.len()
+    }
+
+    /// Number of joints.
+    pub fn joint_count(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Number of springs ([`World::spring_forces`] has one entry per spring).
+    pub fn spring_count(&self) -> usize {
+        self.springs.len()
+    }
+
+    /// Number of actuators.
+    pub fn actuator_count(&self) -> usize {
+        self.actuators.len()
+    }
+
+    /// Number of skin vertices, static and simulated ([`World::skin_positions`]).
+    pub fn skin_vertex_count(&self) -> usize {
+        self.skin_points.len()
     }
 
     /// Particle positions, m. The storage is allocated once in [`World::new`] and never
@@ -1558,6 +1639,11 @@ impl World {
                 for c in 0..3 {
                     a.add(3 * p + c, 3 * p + c, m + *hth * am);
                 }
+            }
+        }
+        for &(dof, f) in &self.external {
+            for c in 0..3 {
+                self.force[dof + c] += f[c];
             }
         }
         for b in &self.bodies {
@@ -2554,6 +2640,7 @@ impl World {
             b.motion != Motion::Kinematic
                 || (b.v.norm_squared() == 0.0 && b.w.norm_squared() == 0.0)
         }) && self.activation.iter().all(|&a| a == 0.0)
+            && self.external.is_empty()
     }
 
     fn velocity_vector(&self) -> Vec<f64> {

@@ -427,6 +427,72 @@ fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium
     );
 }
 
+#[test]
+fn external_forces_equal_to_the_weight_reproduce_gravity() {
+    let (model, _, _) = hanging_box(2.0e3);
+    let run = |external: bool| {
+        let mut opts = options(Integrator::BackwardEuler, 3);
+        if external {
+            opts.gravity = Some([0.0; 3]);
+        }
+        let mut world = World::new(&model, opts).unwrap();
+        if external {
+            for (i, m) in model.fe_bodies[0].node_masses.iter().enumerate() {
+                world.set_particle_force(i, [0.0, 0.0, -9.8 * m]).unwrap();
+            }
+        }
+        for _ in 0..100 {
+            world.step(0.01).unwrap();
+        }
+        world.fe_nodes(0).to_vec()
+    };
+    let (by_gravity, by_forces) = (run(false), run(true));
+    let moved: f64 = by_gravity
+        .iter()
+        .zip(&model.fe_bodies[0].nodes)
+        .map(|(x, p)| (x - Vector3::from(*p)).norm())
+        .fold(0.0, f64::max);
+    let diff: f64 = by_gravity
+        .iter()
+        .zip(&by_forces)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(moved > 1e-6, "the box did not sag: {moved}");
+    assert!(diff < 1e-9 * moved, "{diff} apart, sagged {moved}");
+    // Out-of-range particles, static bodies and non-finite forces are refused; a dynamic
+    // body under a constant force gains v = F t / m exactly (backward Euler, no gravity).
+    let mut world = World::new(&model, options(Integrator::BackwardEuler, 0)).unwrap();
+    let n = world.particle_count();
+    assert!(world.set_particle_force(n, [1.0, 0.0, 0.0]).is_err());
+    assert!(world.set_particle_force(0, [f64::NAN, 0.0, 0.0]).is_err());
+    let mut free = Model::default();
+    free.bodies.push(body(
+        "free",
+        Motion::Dynamic,
+        2.0,
+        [0.01, 0.02, 0.03, 0.0, 0.0, 0.0],
+        pose([0.0; 3], UnitQuaternion::identity()),
+    ));
+    free.bodies.push(body(
+        "base",
+        Motion::Static,
+        0.0,
+        [0.0; 6],
+        pose([0.0; 3], UnitQuaternion::identity()),
+    ));
+    let mut world = World::new(&free, options(Integrator::BackwardEuler, 0)).unwrap();
+    assert!(world.set_body_force(1, [1.0, 0.0, 0.0]).is_err());
+    world.set_body_force(0, [0.0, 3.0, 0.0]).unwrap();
+    for _ in 0..50 {
+        world.step(0.02).unwrap();
+    }
+    let v = world.body_velocity(0).0;
+    assert!((v[1] - 3.0 * 1.0 / 2.0).abs() < 1e-12, "{v:?}");
+    world.clear_external_forces();
+    world.step(0.02).unwrap();
+    assert!((world.body_velocity(0).0[1] - v[1]).abs() < 1e-12);
+}
+
 /// A chain of skin vertices: vertex 0 carried by a static body, the others simulated and
 /// linked by epidermal springs of rest length `l`.
 fn chain(count: usize, m: f64, k: f64, d: f64, l: f64) -> Model {
