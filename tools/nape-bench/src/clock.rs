@@ -1,6 +1,9 @@
 //! Clocks and gauges of this process (Linux `/proc`): wall time, on-CPU time of the calling
 //! thread and of the whole process, resident memory, the load average. Each reads `None`
 //! where its file does not exist, and the report says so instead of inventing a figure.
+//!
+//! The thread's clock (`schedstat`) is brought up to date only at the scheduler's ticks and
+//! switches, so it lags by up to a tick: time windows of many steps, not of one.
 
 use std::time::Instant;
 
@@ -62,7 +65,7 @@ pub fn cpu_name() -> Option<String> {
 }
 
 /// Seconds of wall time, of the calling thread on a CPU and of the whole process on a CPU.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Elapsed {
     /// Wall time, s.
     pub wall: f64,
@@ -70,26 +73,6 @@ pub struct Elapsed {
     pub thread_cpu: Option<f64>,
     /// On-CPU time of every thread of the process, s (10 ms ticks).
     pub process_cpu: Option<f64>,
-}
-
-impl std::ops::AddAssign for Elapsed {
-    fn add_assign(&mut self, other: Elapsed) {
-        self.wall += other.wall;
-        self.thread_cpu = self.thread_cpu.zip(other.thread_cpu).map(|(a, b)| a + b);
-        self.process_cpu = self.process_cpu.zip(other.process_cpu).map(|(a, b)| a + b);
-    }
-}
-
-impl Elapsed {
-    /// Nothing elapsed yet, every clock available (adding an unavailable reading makes
-    /// that clock unavailable).
-    pub fn zero() -> Elapsed {
-        Elapsed {
-            wall: 0.0,
-            thread_cpu: Some(0.0),
-            process_cpu: Some(0.0),
-        }
-    }
 }
 
 /// The three clocks, started together.

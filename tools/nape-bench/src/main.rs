@@ -9,7 +9,9 @@
 //! each of `--resolutions` into `<OUT>/phantom-r<N>/` (`--resolutions ""`: no scaling).
 //!
 //! Exit codes: 0 the benchmark ran and wrote its outputs; 1 unusable input, a failed bake,
-//! reference or run (the message names the file or the run), nothing written; 2 wrong usage.
+//! reference or run of the benchmarked model (the message names the file or the run),
+//! nothing written; 2 wrong usage; 3 the outputs were written, but a model of the scaling
+//! table failed to bake or step (listed in the table, left out of the fit).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -17,7 +19,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use nape_bench::clock::{self, Clocks};
 use nape_bench::reference::{self, ReferenceSettings};
-use nape_bench::report::{Load, Machine, Memory, ModelInfo, Report, Scaling};
+use nape_bench::report::{Failure, Load, Machine, Memory, ModelInfo, Report, Scaling};
 use nape_bench::speed::{self, Setting};
 use nape_bench::{BenchError, models, scaling, write_output};
 use nape_runtime::World;
@@ -70,7 +72,7 @@ struct Args {
     #[arg(long, default_value = "pipelines/default.toml")]
     phantom_pipeline: PathBuf,
     /// Phantom resolutions of the scaling table (empty: none).
-    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
     resolutions: Vec<String>,
     /// Models of the scaling table instead of phantom bakes (repeat the option).
     #[arg(long)]
@@ -188,16 +190,15 @@ fn run(args: &Args) -> Result<Report, BenchError> {
         reference::compute(&model, &sha, frames, &settings, &reference_path, &progress)?
     };
     drop(model);
-    let skin_motion_mm = match (reference.frames.first(), reference.frames.last()) {
-        (Some(a), Some(b)) => {
-            1e3 * a
-                .iter()
-                .zip(b)
-                .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).powi(2)).sum::<f64>().sqrt())
-                .fold(0.0, f64::max)
-        }
-        _ => 0.0,
-    };
+    let skin_motion_mm = reference.frames.first().map_or(0.0, |first| {
+        reference
+            .frames
+            .iter()
+            .flat_map(|frame| frame.iter().zip(first))
+            .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max)
+            * 1e3
+    });
 
     // Load time and memory: reading the file and World::new, timed from here.
     let peak_reset = clock::reset_peak_memory();
@@ -297,47 +298,57 @@ fn scaling_table(
     progress: &indicatif::MultiProgress,
 ) -> Result<Option<Scaling>, BenchError> {
     let mut points = Vec::new();
+    let mut failures = Vec::new();
+    let mut record = |label: String, point: Result<scaling::Point, BenchError>| match point {
+        Ok(p) => points.push(p),
+        Err(e) => {
+            eprintln!("nape-bench: {label}: {e}");
+            failures.push(Failure {
+                label,
+                message: e.to_string(),
+            });
+        }
+    };
     if !args.scaling_model.is_empty() {
         for f in &args.scaling_model {
             let label = f
                 .file_name()
                 .map_or(f.display().to_string(), |n| n.to_string_lossy().into_owned());
             let s = spinner(progress, format!("timing {label}"));
-            points.push(scaling::measure(f, label, None, args.dt, args.scaling_steps)?);
+            let point = scaling::measure(f, label.clone(), None, args.dt, args.scaling_steps);
+            record(label, point);
             s.finish_and_clear();
         }
     } else {
         for &r in resolutions {
-            let s = spinner(
-                progress,
-                format!("phantom resolution {r}: nape run and bake"),
-            );
-            let f = models::bake(
+            let s = spinner(progress, format!("phantom resolution {r}: nape run and bake"));
+            let label = format!("phantom, resolution {r}");
+            let point = models::bake(
                 &args.phantom_pipeline,
                 Some(r),
                 None,
                 &args.scene,
                 &args.out.join(format!("phantom-r{r}")),
-            )?;
-            s.set_message(format!("phantom resolution {r}: timing"));
-            points.push(scaling::measure(
-                &f,
-                format!("phantom, resolution {r}"),
-                Some(r),
-                args.dt,
-                args.scaling_steps,
-            )?);
+            )
+            .and_then(|f| {
+                s.set_message(format!("phantom resolution {r}: timing"));
+                scaling::measure(&f, label.clone(), Some(r), args.dt, args.scaling_steps)
+            });
+            record(label, point);
             s.finish_and_clear();
         }
     }
-    if points.is_empty() {
+    if points.is_empty() && failures.is_empty() {
         return Ok(None);
     }
-    let (exponent, clock) = scaling::exponent(&points);
+    let (exponent, clock) = scaling::exponent(&points, |p| p.unknowns);
+    let (exponent_factor, _) = scaling::exponent(&points, |p| p.factor_entries);
     Ok(Some(Scaling {
         points,
         exponent,
+        exponent_factor,
         clock: clock.to_string(),
+        failures,
     }))
 }
 
@@ -357,17 +368,25 @@ fn main() -> ExitCode {
         let md = report.to_markdown();
         write_output(&args.out.join("bench.json"), json.as_bytes())?;
         write_output(&args.out.join("bench.md"), md.as_bytes())?;
-        Ok(md)
+        let complete = report
+            .scaling
+            .as_ref()
+            .is_none_or(|s| s.failures.is_empty());
+        Ok((md, complete))
     });
     match written {
-        Ok(md) => {
+        Ok((md, complete)) => {
             println!("{md}");
             eprintln!(
                 "nape-bench: wrote {} and {}",
                 args.out.join("bench.json").display(),
                 args.out.join("bench.md").display()
             );
-            ExitCode::SUCCESS
+            if complete {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(3)
+            }
         }
         Err(BenchError::Usage(m)) => {
             eprintln!("nape-bench: {m}");

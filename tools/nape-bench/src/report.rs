@@ -90,18 +90,31 @@ pub struct ReferenceInfo {
     pub source: Source,
     /// Frames compared.
     pub frames: usize,
-    /// Largest skin displacement in the reference from its first frame, mm (how far the
-    /// skin moves: the scale of the error).
+    /// Largest skin displacement in the reference from its first frame over every frame, mm
+    /// (how far the skin moves: the scale of the error).
     pub skin_motion_mm: f64,
+}
+
+/// A model of the scaling table that could not be baked or stepped.
+#[derive(Clone, Debug, Serialize)]
+pub struct Failure {
+    /// Which model.
+    pub label: String,
+    /// Why.
+    pub message: String,
 }
 
 /// The growth of step time over models.
 #[derive(Clone, Debug, Serialize)]
 pub struct Scaling {
-    /// One point per model.
+    /// One point per model measured.
     pub points: Vec<Point>,
+    /// The models that failed (left out of the fit).
+    pub failures: Vec<Failure>,
     /// Exponent of time per step against unknowns.
     pub exponent: Option<f64>,
+    /// Exponent of time per step against factor entries.
+    pub exponent_factor: Option<f64>,
     /// The clock the exponent is of (`on-CPU` or `wall`).
     pub clock: String,
 }
@@ -321,13 +334,17 @@ impl Report {
                 );
             }
             let _ = writeln!(s);
+            for f in &sc.failures {
+                let _ = writeln!(s, "- {} failed: {}\n", f.label, f.message.trim());
+            }
             let _ = writeln!(
                 s,
                 "Exponent k of {} time per step ∝ unknowns^k (least squares on the logarithms, {} \
-                 models): **{}**.",
+                 models): **{}**; against factor entries: {}.",
                 sc.clock,
                 sc.points.len(),
                 opt(sc.exponent, 2),
+                opt(sc.exponent_factor, 2),
             );
         }
         s

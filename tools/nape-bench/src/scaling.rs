@@ -8,7 +8,7 @@ use nape_runtime::World;
 use serde::Serialize;
 
 use crate::BenchError;
-use crate::clock::{Clocks, Elapsed};
+use crate::clock::Clocks;
 use crate::speed::Setting;
 
 /// Steps taken before the timed ones (first-step allocations, caches).
@@ -64,18 +64,18 @@ pub fn measure(
         what: what.clone(),
         source,
     })?;
-    let mut total = Elapsed::zero();
+    let mut clocks = Clocks::start();
     for step in 0..WARMUP_STEPS + steps {
-        let clocks = Clocks::start();
+        if step == WARMUP_STEPS {
+            clocks = Clocks::start();
+        }
         world.step(dt).map_err(|source| BenchError::Step {
             what: what.clone(),
             step,
             source,
         })?;
-        if step >= WARMUP_STEPS {
-            total += clocks.elapsed();
-        }
     }
+    let total = clocks.elapsed();
     let (kkt_entries, factor_entries) = world.system_size();
     let n = steps.max(1) as f64;
     Ok(Point {
@@ -113,18 +113,18 @@ pub fn fit_exponent(points: &[(f64, f64)]) -> Option<f64> {
 }
 
 /// The exponent of the points' time per step (on-CPU where every point has it, else wall)
-/// against unknowns, and which clock it used.
-pub fn exponent(points: &[Point]) -> (Option<f64>, &'static str) {
+/// against `size` (unknowns, factor entries...), and which clock it used.
+pub fn exponent(points: &[Point], size: impl Fn(&Point) -> usize) -> (Option<f64>, &'static str) {
     let cpu: Option<Vec<(f64, f64)>> = points
         .iter()
-        .map(|p| p.cpu_ms_per_step.map(|c| (p.unknowns as f64, c)))
+        .map(|p| p.cpu_ms_per_step.map(|c| (size(p) as f64, c)))
         .collect();
     match cpu {
         Some(xy) => (fit_exponent(&xy), "on-CPU"),
         None => {
             let xy: Vec<(f64, f64)> = points
                 .iter()
-                .map(|p| (p.unknowns as f64, p.wall_ms_per_step))
+                .map(|p| (size(p) as f64, p.wall_ms_per_step))
                 .collect();
             (fit_exponent(&xy), "wall")
         }

@@ -1,13 +1,15 @@
 //! One timed run: a fresh `World` with one thread count and Newton setting, stepped frame by
-//! frame; each step timed on the three clocks (only `World::step` counts), each frame's skin
-//! compared with the reference's.
+//! frame; each step's wall time taken (only `World::step` counts), the on-CPU clocks over the
+//! whole run, each frame's skin compared with the reference's.
 
 use nape_format::Model;
 use nape_runtime::{Integrator, Options, World};
 use serde::Serialize;
 
 use crate::BenchError;
-use crate::clock::{Clocks, Elapsed};
+use std::time::Instant;
+
+use crate::clock::Clocks;
 use crate::reference::Frames;
 
 /// What a run varies.
@@ -90,9 +92,10 @@ pub struct RunResult {
     pub steps: usize,
     /// Wall time in `World::step`, s.
     pub wall_seconds: f64,
-    /// On-CPU time of the stepping thread in `World::step`, s.
+    /// On-CPU time of the stepping thread over the run, s (includes the skin comparison
+    /// between steps, a few microseconds a step).
     pub thread_cpu_seconds: Option<f64>,
-    /// On-CPU time of every thread in `World::step`, s (10 ms ticks).
+    /// On-CPU time of every thread over the run, s (10 ms ticks).
     pub process_cpu_seconds: Option<f64>,
     /// Median wall time of one step, ms.
     pub median_step_ms: f64,
@@ -133,33 +136,35 @@ pub fn run(
         what: what.clone(),
         source,
     })?;
-    let mut total = Elapsed::zero();
     let mut walls = Vec::with_capacity(reference.len());
     let (mut solves, mut max_inverted) = (0, 0);
     let mut errors = ErrorSum::default();
     let mut skin = Vec::new();
+    // The on-CPU clocks span the whole run: schedstat is only brought up to date at the
+    // scheduler's ticks and switches, so windows of one step would each lose part of a tick.
+    let clocks = Clocks::start();
     for (step, want) in reference.iter().enumerate() {
-        let clocks = Clocks::start();
+        let wall = Instant::now();
         let report = world.step(dt).map_err(|source| BenchError::Step {
             what: what.clone(),
             step,
             source,
         })?;
-        let e = clocks.elapsed();
-        total += e;
-        walls.push(e.wall);
+        walls.push(wall.elapsed().as_secs_f64());
         solves += report.solves;
         max_inverted = max_inverted.max(report.inverted_elements);
         world.skin_positions(&mut skin);
         errors.add((step + 1) as f64 * dt, &skin, want);
         bar.inc(1);
     }
+    let total = clocks.elapsed();
+    let wall_seconds = walls.iter().sum();
     walls.sort_by(f64::total_cmp);
     let steps = reference.len();
     Ok(RunResult {
         setting,
         steps,
-        wall_seconds: total.wall,
+        wall_seconds,
         thread_cpu_seconds: total.thread_cpu,
         process_cpu_seconds: total.process_cpu,
         median_step_ms: 1e3 * walls.get(steps / 2).copied().unwrap_or(f64::NAN),
