@@ -72,7 +72,7 @@ struct Args {
     #[arg(long, default_value = "pipelines/default.toml")]
     phantom_pipeline: PathBuf,
     /// Phantom resolutions of the scaling table (empty: none).
-    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4")]
     resolutions: Vec<String>,
     /// Models of the scaling table instead of phantom bakes (repeat the option).
     #[arg(long)]
@@ -142,7 +142,11 @@ fn run(args: &Args) -> Result<Report, BenchError> {
         None => {
             let s = spinner(
                 &progress,
-                format!("baking {} for {}", args.pipeline.display(), args.scene.display()),
+                format!(
+                    "baking {} for {}",
+                    args.pipeline.display(),
+                    args.scene.display()
+                ),
             );
             let f = models::bake(
                 &args.pipeline,
@@ -206,11 +210,18 @@ fn run(args: &Args) -> Result<Report, BenchError> {
     let clocks = Clocks::start();
     let model = nape_format::read_file(&file).map_err(model_error(&file))?;
     let read_seconds = clocks.elapsed().wall;
-    let world = World::new(&model, Setting { threads: 1, newton_iterations: 0 }.options())
-        .map_err(|source| BenchError::Runtime {
-            what: file.display().to_string(),
-            source,
-        })?;
+    let world = World::new(
+        &model,
+        Setting {
+            threads: 1,
+            newton_iterations: 0,
+        }
+        .options(),
+    )
+    .map_err(|source| BenchError::Runtime {
+        what: file.display().to_string(),
+        source,
+    })?;
     let loaded = clocks.elapsed();
     let (kkt_entries, factor_entries) = world.system_size();
     let info = ModelInfo {
@@ -241,7 +252,9 @@ fn run(args: &Args) -> Result<Report, BenchError> {
             })
         })
         .collect();
-    let bar = progress.add(indicatif::ProgressBar::new((settings_run.len() * frames) as u64));
+    let bar = progress.add(indicatif::ProgressBar::new(
+        (settings_run.len() * frames) as u64,
+    ));
     bar.set_style(
         indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -252,7 +265,13 @@ fn run(args: &Args) -> Result<Report, BenchError> {
             "timing {} thread(s), Newton {}",
             setting.threads, setting.newton_iterations
         ));
-        runs.push(speed::run(&model, setting, args.dt, &reference.frames, &bar)?);
+        runs.push(speed::run(
+            &model,
+            setting,
+            args.dt,
+            &reference.frames,
+            &bar,
+        )?);
     }
     bar.finish_and_clear();
     let peak = clock::peak_resident_mib();
@@ -311,9 +330,9 @@ fn scaling_table(
     };
     if !args.scaling_model.is_empty() {
         for f in &args.scaling_model {
-            let label = f
-                .file_name()
-                .map_or(f.display().to_string(), |n| n.to_string_lossy().into_owned());
+            let label = f.file_name().map_or(f.display().to_string(), |n| {
+                n.to_string_lossy().into_owned()
+            });
             let s = spinner(progress, format!("timing {label}"));
             let point = scaling::measure(f, label.clone(), None, args.dt, args.scaling_steps);
             record(label, point);
@@ -321,7 +340,10 @@ fn scaling_table(
         }
     } else {
         for &r in resolutions {
-            let s = spinner(progress, format!("phantom resolution {r}: nape run and bake"));
+            let s = spinner(
+                progress,
+                format!("phantom resolution {r}: nape run and bake"),
+            );
             let label = format!("phantom, resolution {r}");
             let point = models::bake(
                 &args.phantom_pipeline,

@@ -59,7 +59,9 @@ pub fn pipeline_copy(original: &Path, resolution: Option<u32>) -> Result<String,
             .and_then(toml::Value::as_table_mut)
             .and_then(|t| t.get_mut("phantom"))
             .and_then(toml::Value::as_table_mut)
-            .ok_or_else(|| err("[anatomy] has no `phantom` whose resolution could be set".into()))?;
+            .ok_or_else(
+                || err("[anatomy] has no `phantom` whose resolution could be set".into()),
+            )?;
         phantom.insert("resolution".into(), toml::Value::Integer(i64::from(r)));
     }
     let sim = doc
@@ -131,7 +133,10 @@ mod tests {
             doc["constraints"]["select"][1].as_str(),
             Some(base.join("b.toml").to_str().expect("utf-8"))
         );
-        assert_eq!(doc["anatomy"]["phantom"]["resolution"].as_integer(), Some(5));
+        assert_eq!(
+            doc["anatomy"]["phantom"]["resolution"].as_integer(),
+            Some(5)
+        );
         assert_eq!(doc["anatomy"]["phantom"]["dirty"].as_bool(), Some(true));
         assert_eq!(doc["sim"]["scenes"].as_array().map(Vec::len), Some(0));
         assert_eq!(doc["sim"]["vtu_every"].as_integer(), Some(10));

@@ -159,7 +159,10 @@ pub fn load(
                 message: e.to_string(),
             })?;
             let mismatch = if s.model_sha256 != model_sha256 {
-                Some(format!("model {} (this one is {model_sha256})", s.model_sha256))
+                Some(format!(
+                    "model {} (this one is {model_sha256})",
+                    s.model_sha256
+                ))
             } else if s.settings != *settings {
                 Some(format!("settings {:?} (asked: {settings:?})", s.settings))
             } else if s.frames != available || s.vertices != vertices {
@@ -211,10 +214,11 @@ pub fn compute(
     progress: &indicatif::MultiProgress,
 ) -> Result<Reference, BenchError> {
     let what = format!("reference run ({} substeps)", settings.substeps);
-    let mut world = World::new(model, settings.options()).map_err(|source| BenchError::Runtime {
-        what: what.clone(),
-        source,
-    })?;
+    let mut world =
+        World::new(model, settings.options()).map_err(|source| BenchError::Runtime {
+            what: what.clone(),
+            source,
+        })?;
     let steps = frames * settings.substeps;
     let bar = progress.add(indicatif::ProgressBar::new(steps as u64));
     bar.set_style(
@@ -292,9 +296,8 @@ mod tests {
         let dir = tempfile::tempdir().expect("tempdir");
         let model = nape_format::sample::sample_model();
         let path = dir.path().join("ref.bin");
-        let progress = indicatif::MultiProgress::with_draw_target(
-            indicatif::ProgressDrawTarget::hidden(),
-        );
+        let progress =
+            indicatif::MultiProgress::with_draw_target(indicatif::ProgressDrawTarget::hidden());
         let made = compute(&model, "abc", 4, &settings(), &path, &progress).expect("compute");
         assert_eq!(made.frames.len(), 4);
         let back = load(&path, "abc", model.skin.vertices.len(), 3, &settings()).expect("load");
@@ -318,7 +321,13 @@ mod tests {
         // Without the sidecar only the size is checked.
         std::fs::remove_file(sidecar_path(&path)).expect("remove");
         let back = load(&path, "other", model.skin.vertices.len(), 4, &s).expect("size only");
-        assert!(matches!(back.source, Source::Cached { verified: false, .. }));
+        assert!(matches!(
+            back.source,
+            Source::Cached {
+                verified: false,
+                ..
+            }
+        ));
         let e = load(&path, "x", model.skin.vertices.len() + 1, 1, &s).expect_err("size");
         assert!(e.to_string().contains("whole number of frames"), "{e}");
     }

@@ -149,7 +149,9 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 }
 
 fn loads(l: Option<[f64; 3]>) -> String {
-    l.map_or("unknown".into(), |l| format!("{:.2}, {:.2}, {:.2}", l[0], l[1], l[2]))
+    l.map_or("unknown".into(), |l| {
+        format!("{:.2}, {:.2}, {:.2}", l[0], l[1], l[2])
+    })
 }
 
 impl Report {
@@ -283,7 +285,9 @@ impl Report {
         let _ = writeln!(s);
         let verdict = match self.best_within_bound() {
             Some(b) => {
-                let cpu = b.steps_per_cpu_second().unwrap_or(b.steps_per_wall_second());
+                let cpu = b
+                    .steps_per_cpu_second()
+                    .unwrap_or(b.steps_per_wall_second());
                 format!(
                     "the fastest one-thread setting within {TARGET_RMS_MM} mm RMS is Newton {} at \
                      {cpu:.1} steps per CPU second (RMS {:.3} mm): {}",

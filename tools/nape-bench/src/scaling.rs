@@ -60,10 +60,11 @@ pub fn measure(
         threads: 1,
         newton_iterations: 0,
     };
-    let mut world = World::new(&model, setting.options()).map_err(|source| BenchError::Runtime {
-        what: what.clone(),
-        source,
-    })?;
+    let mut world =
+        World::new(&model, setting.options()).map_err(|source| BenchError::Runtime {
+            what: what.clone(),
+            source,
+        })?;
     let mut clocks = Clocks::start();
     for step in 0..WARMUP_STEPS + steps {
         if step == WARMUP_STEPS {
@@ -156,8 +157,8 @@ mod tests {
         let p = measure(&file, "sample".into(), None, 1.0 / 60.0, 3).expect("measure");
         assert!(p.unknowns > 0 && p.factor_entries >= p.unknowns, "{p:?}");
         assert!(p.wall_ms_per_step > 0.0 && p.wall_ms_per_step.is_finite());
-        let e = measure(&dir.path().join("none.nape"), "x".into(), None, 0.1, 1)
-            .expect_err("missing");
+        let e =
+            measure(&dir.path().join("none.nape"), "x".into(), None, 0.1, 1).expect_err("missing");
         assert!(e.to_string().contains("none.nape"), "{e}");
     }
 }
