@@ -191,6 +191,17 @@ fn run(args: &Args) -> Result<Report, BenchError> {
     let reference = if reference_path.exists() {
         reference::load(&reference_path, &sha, vertices, frames, &settings)?
     } else {
+        // Refuse before the long run, not after it, when the cache cannot be written.
+        let dir = reference_path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(BenchError::Reference {
+                path: reference_path,
+                message: "does not exist and cannot be written: its directory is missing".into(),
+            });
+        }
         reference::compute(&model, &sha, frames, &settings, &reference_path, &progress)?
     };
     drop(model);

@@ -161,6 +161,22 @@ fn bad_input_names_the_file_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("wrong.bin"));
     assert!(!out.join("bench.json").exists());
 
+    // A reference to compute into a missing directory is refused before the run.
+    let nowhere = dir.path().join("no-such-dir").join("ref.bin");
+    let run = bench(&[
+        "--model",
+        small.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--reference",
+        nowhere.to_str().unwrap(),
+        "--resolutions",
+        "",
+    ]);
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no-such-dir"));
+    assert!(!out.join("bench.json").exists());
+
     // Wrong usage exits with 2.
     let run = bench(&["--out", out.to_str().unwrap(), "--dt", "0"]);
     assert_eq!(run.status.code(), Some(2));
