@@ -1,10 +1,12 @@
 //! The main job end to end: `nape run` on the default pipeline generates the phantom with
 //! real-data dirt, cleans it, fits the skin, meshes every FE muscle into a volume, binds the
-//! skin and the muscles, bakes, checks, bakes and simulates scenes and writes the report; a
-//! second run with nothing changed skips every stage, and a changed simulation parameter
-//! reruns only the simulations and the report. To keep CI short the test runs
+//! skin and the muscles, bakes, checks, bakes and simulates scenes, studies the jaw opening's
+//! scene bake and writes the report; a second run with nothing changed skips every stage, a
+//! changed simulation parameter reruns only the simulations and the report, and a changed
+//! study file only the study and the report. To keep CI short the test runs
 //! `pipelines/default.toml` with a shorter `[sim]` section (two scenes, 0.5 s each) in
-//! place of its six full scenes.
+//! place of its six full scenes, and a small study (`study.toml`, written here) in place of
+//! its quick study.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -16,7 +18,7 @@ use nape_tests::tool;
 use serde_json::Value;
 
 /// Every stage of the test pipeline, in order (as `nape run` names them).
-const STAGES: [&str; 13] = [
+const STAGES: [&str; 14] = [
     "anatomy",
     "clean",
     "fit",
@@ -29,16 +31,39 @@ const STAGES: [&str; 13] = [
     "scene jaw-open",
     "sim flexion",
     "sim jaw-open",
+    "study",
     "report",
 ];
 
 /// The simulated scenes of the test pipeline.
 const SCENES: [&str; 2] = ["flexion", "jaw-open"];
 
+/// A small study of the jaw opening's scene bake (0.1 s at 1/30 and 1/60 s, backward Euler,
+/// the stability grid for 0.05 s), written to `dir/study.toml` with `rates`.
+fn small_study(dir: &Path, rates: &str) -> PathBuf {
+    let path = dir.join("study.toml");
+    let scene = workspace_root().join("pipelines/scenes/jaw-open.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[study]\nname = \"test\"\npipeline = \"not-run-under-artifacts.toml\"\n\
+             [error]\nscenes = [\"{}\"]\nduration = 0.1\nrates = {rates}\n\
+             integrators = [\"backward-euler\"]\nnewton_iterations = [0, 1]\n\
+             solvers = [\"direct\"]\npruning = [true]\n\
+             reference = {{ divisor = 4, newton_iterations = 4, newton_tolerance = 1e-8 }}\n\
+             [stability]\nduration = 0.05\n",
+            scene.display()
+        ),
+    )
+    .unwrap();
+    path
+}
+
 /// `pipelines/default.toml` with its paths made absolute and its `[sim]` section replaced
 /// by two 0.5 s scenes with a VTU frame every `vtu_every` steps, written to
-/// `dir/quick.toml`; `extra` is appended to `[sim]`.
-fn quick_pipeline(dir: &Path, vtu_every: usize, extra: &str) -> PathBuf {
+/// `dir/quick.toml`; `extra` is appended to `[sim]`; with `study`, a `[study]` section runs
+/// that study file.
+fn quick_pipeline(dir: &Path, vtu_every: usize, extra: &str, study: Option<&Path>) -> PathBuf {
     let root = workspace_root().join("pipelines");
     let text = std::fs::read_to_string(root.join("default.toml")).unwrap();
     let head = text.split("\n[sim]").next().unwrap();
@@ -51,8 +76,12 @@ fn quick_pipeline(dir: &Path, vtu_every: usize, extra: &str) -> PathBuf {
     std::fs::write(
         &path,
         format!(
-            "{head}\n[sim]\nscenes = [{}]\nduration = 0.5\nvtu_every = {vtu_every}\n{extra}\n",
-            scenes.join(", ")
+            "{head}\n[sim]\nscenes = [{}]\nduration = 0.5\nvtu_every = {vtu_every}\n{extra}\n{}",
+            scenes.join(", "),
+            study.map_or(String::new(), |s| format!(
+                "[study]\nfile = \"{}\"\n",
+                s.display()
+            ))
         ),
     )
     .unwrap();
@@ -73,7 +102,8 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let nape = tool("nape").unwrap();
     let out = tempfile::tempdir().unwrap();
     let pipelines = tempfile::tempdir().unwrap();
-    let pipeline = quick_pipeline(pipelines.path(), 6, "");
+    let study = small_study(pipelines.path(), "[30, 60]");
+    let pipeline = quick_pipeline(pipelines.path(), 6, "", Some(&study));
     let run = || {
         Command::new(&nape)
             .arg("run")
@@ -289,6 +319,7 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         "{md}"
     );
     assert!(!md.contains("Could not read"), "{md}");
+    study_in_report(out.path(), &html, &md);
 
     let second = run();
     let log2 = String::from_utf8_lossy(&second.stdout).into_owned();
@@ -298,8 +329,9 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     }
     assert!(!log2.contains("running"), "{log2}");
 
-    // One simulation parameter changed: only the simulations and the report rerun.
-    quick_pipeline(pipelines.path(), 10, "");
+    // One simulation parameter changed: only the simulations and the report rerun (the
+    // study steps the scene bakes, which a [sim] option does not change).
+    quick_pipeline(pipelines.path(), 10, "", Some(&study));
     let third = run();
     let log3 = String::from_utf8_lossy(&third.stdout).into_owned()
         + &String::from_utf8_lossy(&third.stderr);
@@ -324,6 +356,25 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         "steps 0, 10, 20, 30: {pvd}"
     );
 
+    // The study file changed: only the study and the report rerun.
+    small_study(pipelines.path(), "[30, 60, 120]");
+    let changed = run();
+    let log5 = String::from_utf8_lossy(&changed.stdout).into_owned()
+        + &String::from_utf8_lossy(&changed.stderr);
+    assert!(changed.status.success(), "{log5}");
+    for stage in STAGES {
+        let expected = match stage {
+            "study" | "report" => "running (inputs changed",
+            _ => "up to date",
+        };
+        assert!(
+            log5.contains(&format!("{stage}: {expected}")),
+            "{stage}: {log5}"
+        );
+    }
+    let errors = std::fs::read_to_string(out.path().join("study/error_vs_runtime.csv")).unwrap();
+    assert!(errors.contains("be-120hz-n0-direct-pruned"), "{errors}");
+
     // A scene the runtime must fail: jaw-open under 20,000 m/s² of gravity, where a free
     // skin vertex gains 333 m/s in the first step, beyond the runtime's 100 m/s speed limit
     // (the trapezoidal rule used to serve here, but since the bake leaves out the loosely
@@ -336,7 +387,7 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         .replacen("\nduration = ", "\ngravity = \"2e4 m/s2\"\nduration = ", 1);
     assert!(jaw.contains("gravity = \"2e4 m/s2\""));
     std::fs::write(crash.join("jaw-open.toml"), jaw).unwrap();
-    let text = std::fs::read_to_string(quick_pipeline(pipelines.path(), 10, "")).unwrap();
+    let text = std::fs::read_to_string(quick_pipeline(pipelines.path(), 10, "", None)).unwrap();
     let root_jaw = format!(
         "\"{}\"",
         workspace_root()
@@ -380,6 +431,72 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     assert_eq!(failed, 1, "only the crash scene fails: {log4}");
     assert_eq!(fourth.status.code(), Some(3), "{log4}");
     assert!(log4.contains("report: running"), "{log4}");
+}
+
+/// A CSV file as a header and rows (no field of the study's tables the test reads holds a
+/// quoted comma before it).
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+    let header = lines.next().unwrap();
+    (header, lines.collect())
+}
+
+/// The study's section of the report: the error plot of the studied scene, and the stability
+/// counts per integrator and the failing cases as `stability.csv` has them.
+fn study_in_report(out: &Path, html: &str, md: &str) {
+    let report = out.join("report");
+    let png = "study-jaw-open.png";
+    assert!(
+        html.contains(&format!("src=\"{png}\"")),
+        "{png} not in index.html"
+    );
+    assert!(md.contains(&format!("]({png})")), "{png} not in index.md");
+    let (w, h) = png_size(&report.join(png));
+    assert!(w >= 600 && h >= 400, "{png}: {w}x{h}");
+    let (errors_head, errors) = read_csv(&out.join("study/error_vs_runtime.csv"));
+    let col = |head: &[String], name: &str| head.iter().position(|c| c == name).unwrap();
+    let setting = col(&errors_head, "setting");
+    // 2 rates x 2 Newton counts, and the reference.
+    assert_eq!(errors.len(), 5, "{errors:?}");
+    let default = errors
+        .iter()
+        .find(|r| r[col(&errors_head, "default")] == "true")
+        .unwrap();
+    assert!(
+        md.contains(&format!("| {} | 1/60 | backward-euler |", default[setting])),
+        "the default row is in the table: {md}"
+    );
+
+    let (head, rows) = read_csv(&out.join("study/stability.csv"));
+    let (integrator, verdict, case) = (
+        col(&head, "integrator"),
+        col(&head, "verdict"),
+        col(&head, "case"),
+    );
+    for name in ["backward-euler", "newmark"] {
+        let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[integrator] == name).collect();
+        assert!(mine.len() >= 40, "{name}: {} cases", mine.len());
+        let n = |v: &str| mine.iter().filter(|r| r[verdict] == v).count();
+        let line = format!(
+            "| {name} | {} | {} | {} | {} | {} |",
+            mine.len(),
+            n("stable"),
+            n("flagged-by-runtime"),
+            n("silent-failure"),
+            n("not-applicable")
+        );
+        assert!(md.contains(&line), "{line} not in the report: {md}");
+    }
+    for r in rows
+        .iter()
+        .filter(|r| ["flagged-by-runtime", "silent-failure"].contains(&r[verdict].as_str()))
+    {
+        let line = format!("| {} | {} | {} |", r[case], r[integrator], r[verdict]);
+        assert!(md.contains(&line), "failing case {line} not listed: {md}");
+    }
 }
 
 #[test]

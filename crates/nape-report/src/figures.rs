@@ -1,5 +1,6 @@
 //! The report's pictures: renders of recorded frames (physics skin, skeleton and muscles,
-//! LBS skin) with `nape-render`, and energy plots with `plotters`, text in DejaVu Sans.
+//! LBS skin) with `nape-render`, and energy and error-against-run-time plots with
+//! `plotters`, text in DejaVu Sans.
 
 use std::sync::OnceLock;
 
@@ -311,9 +312,196 @@ pub fn energy_plot(
     Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
 }
 
+/// One setting of an error-against-run-time study, as the plot draws it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ErrorPoint {
+    /// Wall time of stepping per simulated second, ms.
+    pub wall_ms_per_sim_s: f64,
+    /// RMS skin error against the reference, mm.
+    pub rms_skin_mm: f64,
+    /// `backward-euler` (blue), `newmark` (green), anything else grey.
+    pub integrator: String,
+    /// On the Pareto front (joined in red).
+    pub on_front: bool,
+    /// The runtime's default setting (ringed in black).
+    pub default: bool,
+}
+
+/// RMS skin error against run time, both axes logarithmic: a dot per setting coloured by
+/// integrator, the Pareto front joined and ringed in red, the default setting ringed in black.
+pub fn error_plot(
+    title: &str,
+    points: &[ErrorPoint],
+    width: u32,
+    height: u32,
+) -> Result<Image, ReportError> {
+    font()?;
+    let points: Vec<&ErrorPoint> = points
+        .iter()
+        .filter(|p| p.wall_ms_per_sim_s > 0.0 && p.rms_skin_mm.is_finite())
+        .collect();
+    if points.is_empty() {
+        return Err(ReportError::Plot(format!("{title}: no completed setting")));
+    }
+    // An exact match with the reference would sit at minus infinity.
+    let y = |p: &ErrorPoint| p.rms_skin_mm.max(1e-6);
+    let range = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+        (lo / 1.5, hi * 1.5)
+    };
+    let (x0, x1) = range(&mut points.iter().map(|p| p.wall_ms_per_sim_s));
+    let (y0, y1) = range(&mut points.iter().map(|p| y(p)));
+    let mut rgb = vec![255u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            // Ticks at powers of two: a sweep often spans less than a decade.
+            .build_cartesian_2d(
+                (x0..x1).log_scale().base(2.0),
+                (y0..y1).log_scale().base(2.0),
+            )
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc("wall ms per simulated second")
+            .y_desc("RMS skin error (mm)")
+            .label_style(("sans-serif", 12))
+            .x_label_formatter(&|v| significant(*v))
+            .y_label_formatter(&|v| significant(*v))
+            .draw()
+            .map_err(plot_error)?;
+        let grey = RGBColor(120, 120, 120);
+        let known = ["backward-euler", "newmark"];
+        for (name, colour) in [
+            ("backward-euler", RGBColor(40, 90, 210)),
+            ("newmark", RGBColor(30, 150, 60)),
+            ("other", grey),
+        ] {
+            let mine: Vec<&&ErrorPoint> = points
+                .iter()
+                .filter(|p| {
+                    p.integrator == name
+                        || (name == "other" && !known.contains(&p.integrator.as_str()))
+                })
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            chart
+                .draw_series(
+                    mine.iter()
+                        .map(|p| Circle::new((p.wall_ms_per_sim_s, y(p)), 4, colour.filled())),
+                )
+                .map_err(plot_error)?
+                .label(name)
+                .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+        }
+        let mut front: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.on_front)
+            .map(|p| (p.wall_ms_per_sim_s, y(p)))
+            .collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart
+            .draw_series(LineSeries::new(front.clone(), RED.stroke_width(2)))
+            .map_err(plot_error)?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+        chart
+            .draw_series(
+                front
+                    .iter()
+                    .map(|&p| Circle::new(p, 7, RED.stroke_width(2))),
+            )
+            .map_err(plot_error)?;
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .filter(|p| p.default)
+                    .map(|p| Circle::new((p.wall_ms_per_sim_s, y(p)), 11, BLACK.stroke_width(3))),
+            )
+            .map_err(plot_error)?
+            .label("default setting")
+            .legend(|(x, y)| Circle::new((x, y), 6, BLACK.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 12))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_error)?;
+        root.present().map_err(plot_error)?;
+    }
+    Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
+}
+
+/// A positive number with three significant digits (`0.0313`, `512`).
+fn significant(v: f64) -> String {
+    let digits = (2.0 - v.abs().log10().floor()).clamp(0.0, 12.0) as usize;
+    format!("{v:.digits$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_error_plot_marks_the_front_and_rings_the_default() {
+        let point =
+            |ms: f64, mm: f64, integrator: &str, on_front: bool, default: bool| ErrorPoint {
+                wall_ms_per_sim_s: ms,
+                rms_skin_mm: mm,
+                integrator: integrator.into(),
+                on_front,
+                default,
+            };
+        let count = |img: &Image, hit: &dyn Fn([u8; 4]) -> bool| {
+            (0..img.height())
+                .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
+                .filter(|&(x, y)| img.pixel(x, y).is_some_and(|p| hit(p)))
+                .count()
+        };
+        let red = |p: [u8; 4]| p[0] > 200 && p[1] < 40 && p[2] < 40;
+        let green = |p: [u8; 4]| p[1] > 120 && p[0] < 60 && p[2] < 90;
+        let points = [
+            point(100.0, 1.0, "backward-euler", true, false),
+            point(200.0, 0.5, "backward-euler", true, true),
+            point(400.0, 0.2, "backward-euler", true, false),
+            point(300.0, 2.0, "newmark", false, false),
+        ];
+        let img = error_plot("test", &points, 500, 320).expect("plot");
+        assert_eq!((img.width(), img.height()), (500, 320));
+        let with_front = count(&img, &red);
+        assert!(
+            with_front > 150,
+            "the front is drawn: {with_front} red pixels"
+        );
+        assert!(count(&img, &green) > 20, "the Newmark setting is drawn");
+        // Without a front (and without a default) the red is the legend's line alone.
+        let off: Vec<ErrorPoint> = points
+            .iter()
+            .map(|p| ErrorPoint {
+                on_front: false,
+                default: false,
+                ..p.clone()
+            })
+            .collect();
+        let plain = error_plot("test", &off, 500, 320).expect("plot");
+        assert!(count(&plain, &red) * 3 < with_front, "the front adds red");
+        let dark = |p: [u8; 4]| p[0] < 40 && p[1] < 40 && p[2] < 40;
+        assert!(
+            count(&img, &dark) > count(&plain, &dark) + 60,
+            "the default ring"
+        );
+        assert!(error_plot("none", &[], 100, 100).is_err());
+    }
 
     #[test]
     fn the_energy_plot_draws_its_lines_and_the_failure() {

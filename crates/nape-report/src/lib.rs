@@ -10,6 +10,9 @@
 //! `/nape/energy` channel, `bake-report.json`). Per scene it renders the rest, peak (the
 //! frame whose physics skin is furthest from rest, RMS) and last frames — physics skin over
 //! the skeleton and FE muscles, those alone, the LBS skin over them — and plots the energy.
+//! With a study (`--study <OUT>/study`), its `error_vs_runtime.csv` is plotted per scene
+//! (error against run time, the Pareto front, the default setting) and its `stability.csv`
+//! summarised (verdicts per integrator, failing cases with their reasons).
 //! A scene whose simulation failed is shown up to its failure, marked as failed; an input
 //! that cannot be read becomes a warning in the report and an entry of
 //! [`Report::problems`].
@@ -18,6 +21,7 @@ pub mod doc;
 pub mod figures;
 pub mod frames;
 mod sections;
+mod study;
 
 use std::path::{Path, PathBuf};
 

@@ -10,21 +10,23 @@ use crate::frames::{self, Frame, Part};
 use crate::{Report, ReportError, ReportOptions};
 
 /// Accumulates the document, images and problems.
-struct Builder {
-    doc: Document,
+pub(crate) struct Builder {
+    pub(crate) doc: Document,
     images: Vec<(String, Vec<u8>)>,
     problems: Vec<String>,
     failed: Vec<(String, String)>,
 }
 
 impl Builder {
-    fn problem(&mut self, what: &str, e: &ReportError) {
+    /// A warning in the document and an entry of the problems.
+    pub(crate) fn problem(&mut self, what: &str, e: &ReportError) {
         let text = format!("{what}: {e}");
         self.doc.warning(format!("Could not read or draw {text}"));
         self.problems.push(text);
     }
 
-    fn image(&mut self, name: String, alt: String, img: &nape_render::Image) {
+    /// An image in the document, its PNG among the images.
+    pub(crate) fn image(&mut self, name: String, alt: String, img: &nape_render::Image) {
         match img.encode_png() {
             Ok(bytes) => {
                 self.doc.push(Block::Image {
@@ -109,7 +111,7 @@ pub(crate) fn build(opts: &ReportOptions) -> Report {
     status(&mut b, &scenes);
     movements(&mut b, &scenes, anterior, opts.view_width);
     simulations(&mut b, &scenes);
-    study(&mut b, opts.study.as_deref());
+    crate::study::section(&mut b, opts.study.as_deref());
     elements(&mut b, a);
     binding(&mut b, a);
     match &bake {
@@ -513,21 +515,6 @@ fn simulations(b: &mut Builder, scenes: &[SceneRun]) {
         ],
         rows,
     );
-}
-
-fn study(b: &mut Builder, dir: Option<&Path>) {
-    b.doc.heading(1, "Error against run time");
-    match dir {
-        None => b.doc.paragraph(
-            "No study in this pipeline run: the study stage (time step and solver settings \
-             against the error of a reference run) writes <OUT>/study/, which this section \
-             will plot.",
-        ),
-        Some(d) => b.doc.paragraph(format!(
-            "The study's outputs are in {}; this report does not plot them yet.",
-            d.display()
-        )),
-    }
 }
 
 fn elements(b: &mut Builder, a: &Path) {

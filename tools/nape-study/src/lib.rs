@@ -4,7 +4,8 @@
 //!   models are studied, the scenes and the sweep of the error study, the stability grid's
 //!   duration, and the `[quick]` overrides;
 //! - [`models`] runs the pipeline with the `nape` tool (incremental: unchanged stages are
-//!   skipped) and bakes each scene with the `nape_bake` library, pruned and full;
+//!   skipped) and bakes each scene with the `nape_bake` library, pruned and full, or reads
+//!   the bakes of an earlier `nape run` (`--artifacts`);
 //! - [`sweep`] is the error-against-run-time study: a converged reference run per scene,
 //!   then every setting of the sweep, its skin and FE-node errors at common sample times
 //!   and its wall and on-CPU time per simulated second;
@@ -38,6 +39,14 @@ pub enum StudyError {
         /// The pipeline file.
         path: PathBuf,
         /// What happened.
+        message: String,
+    },
+    /// A bake of a `nape run` output directory (`--artifacts`) could not be read.
+    #[error("{path}: {message}")]
+    Artifact {
+        /// The model file.
+        path: PathBuf,
+        /// What is wrong.
         message: String,
     },
     /// A bake failed.

@@ -1,5 +1,5 @@
-//! `nape-study <STUDY.toml> [--anatomy <DIR>] --out <DIR> [--quick]`: runs a study
-//! (docs/study.md) and writes `error_vs_runtime.csv`, `stability.csv`, `pareto_<scene>.png`
+//! `nape-study <STUDY.toml> [--anatomy <DIR> | --artifacts <OUT>] --out <DIR> [--quick]`: runs
+//! a study (docs/study.md) and writes `error_vs_runtime.csv`, `stability.csv`, `pareto_<scene>.png`
 //! and `summary.md` into the output directory.
 //!
 //! Exit codes: 0 the study ran and no stability case failed silently; 1 unusable input or a
@@ -22,9 +22,14 @@ struct Args {
     /// The study file (pipelines/studies/*.toml).
     study: PathBuf,
     /// Anatomy directory, passed to `nape run` (replaces the pipeline's `[anatomy] dir`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "artifacts")]
     anatomy: Option<PathBuf>,
-    /// Output directory; the pipeline's artifacts go to `<OUT>/pipeline/`.
+    /// A `nape run` output directory whose bakes to study (`<DIR>/sim/<scene>/model.nape`,
+    /// `<DIR>/bake/model.nape`) instead of running the study's pipeline.
+    #[arg(long)]
+    artifacts: Option<PathBuf>,
+    /// Output directory; without `--artifacts` the pipeline's artifacts go to
+    /// `<OUT>/pipeline/`.
     #[arg(long)]
     out: PathBuf,
     /// Apply the study's `[quick]` table (fewer scenes, steps and settings).
@@ -41,14 +46,12 @@ fn machine() -> String {
     format!("{cores} cores, load average {load} when the study started")
 }
 
-fn run(args: &Args) -> Result<bool, StudyError> {
-    let study = Study::load(&args.study, args.quick)?;
-    let machine = machine();
-    std::fs::create_dir_all(&args.out).map_err(|e| StudyError::Output {
-        path: args.out.clone(),
-        message: e.to_string(),
-    })?;
-    let progress = indicatif::MultiProgress::new();
+/// Runs the study's pipeline and bakes each scene from its artifacts.
+fn bake_models(
+    study: &Study,
+    args: &Args,
+    progress: &indicatif::MultiProgress,
+) -> Result<Vec<models::SceneModels>, StudyError> {
     let spinner = progress.add(indicatif::ProgressBar::new_spinner());
     spinner.set_message(format!("nape run {}", study.pipeline.display()));
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
@@ -74,6 +77,21 @@ fn run(args: &Args) -> Result<bool, StudyError> {
         )?);
     }
     spinner.finish_and_clear();
+    Ok(scene_models)
+}
+
+fn run(args: &Args) -> Result<bool, StudyError> {
+    let study = Study::load(&args.study, args.quick)?;
+    let machine = machine();
+    let progress = indicatif::MultiProgress::new();
+    let scene_models = match &args.artifacts {
+        Some(dir) => models::from_artifacts(&study, dir)?,
+        None => bake_models(&study, args, &progress)?,
+    };
+    std::fs::create_dir_all(&args.out).map_err(|e| StudyError::Output {
+        path: args.out.clone(),
+        message: e.to_string(),
+    })?;
     let mut rows = Vec::new();
     for m in &scene_models {
         rows.extend(sweep::run_scene(

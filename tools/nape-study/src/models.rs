@@ -1,7 +1,8 @@
 //! The models a study steps: the pipeline run by the `nape` tool (through the bake; stages
 //! already up to date are skipped), then each scene baked by the `nape_bake` library, pruned
 //! for the scene and, when the sweep asks for it, the full model with the scene compiled
-//! against it (`nape_scene`).
+//! against it (`nape_scene`). With `--artifacts`, the bakes an earlier `nape run` left
+//! instead ([`from_artifacts`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -9,6 +10,7 @@ use std::process::Command;
 use nape_format::Model;
 
 use crate::StudyError;
+use crate::config::Study;
 
 /// The `nape` tool: next to this executable (or one directory up, for test binaries in
 /// `deps/`), else `nape` on the `PATH`.
@@ -84,20 +86,20 @@ pub fn bake_scene(
         scene: Some(scene.to_path_buf()),
     })?
     .model;
-    let full = match full {
-        Some(model) => {
-            let spec = nape_scene::SceneSpec::load(scene)?;
-            let mut m = model.clone();
-            m.scene = Some(spec.compile(model, scene)?);
-            Some(m)
-        }
-        None => None,
-    };
+    let full = full.map(|m| with_scene(m, scene)).transpose()?;
     Ok(SceneModels {
         scene: name.to_string(),
         pruned,
         full,
     })
+}
+
+/// The full model with the scene file compiled against it.
+fn with_scene(model: &Model, scene: &Path) -> Result<Model, StudyError> {
+    let spec = nape_scene::SceneSpec::load(scene)?;
+    let mut m = model.clone();
+    m.scene = Some(spec.compile(model, scene)?);
+    Ok(m)
 }
 
 /// The full bake (no scene).
@@ -108,4 +110,39 @@ pub fn bake_full(pipeline: &Path, artifacts: &Path) -> Result<Model, StudyError>
         scene: None,
     })?
     .model)
+}
+
+/// The bakes of a `nape run` output directory `out`, as its `study` stage gives them: per
+/// scene of the study the scene bake `<out>/sim/<scene>/model.nape` (so the scene must be
+/// one of the pipeline's `[sim] scenes`) and, when the sweep has pruning off, the full bake
+/// `<out>/bake/model.nape` with the study's scene file compiled against it. Nothing is run
+/// or baked; every model is read before any is stepped.
+pub fn from_artifacts(study: &Study, out: &Path) -> Result<Vec<SceneModels>, StudyError> {
+    let read = |path: PathBuf, hint: &str| {
+        nape_format::read_file(&path).map_err(|e| StudyError::Artifact {
+            message: format!("{e}{hint}"),
+            path,
+        })
+    };
+    let full = if study.pruning.contains(&false) {
+        Some(read(out.join("bake/model.nape"), "")?)
+    } else {
+        None
+    };
+    let mut models = Vec::new();
+    for (name, file) in &study.scenes {
+        let hint = format!(
+            " (the study's scene {name} must be one of the pipeline's [sim] scenes, simulated \
+             in {})",
+            out.display()
+        );
+        let pruned = read(out.join("sim").join(name).join("model.nape"), &hint)?;
+        let full = full.as_ref().map(|m| with_scene(m, file)).transpose()?;
+        models.push(SceneModels {
+            scene: name.clone(),
+            pruned,
+            full,
+        });
+    }
+    Ok(models)
 }

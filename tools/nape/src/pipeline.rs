@@ -35,6 +35,8 @@ pub struct Pipeline {
     /// The scenes to simulate and how (the scene-bake and sim stages).
     #[serde(default)]
     pub sim: SimStage,
+    /// The study stage (`nape-study` on this run's bakes), if any.
+    pub study: Option<StudyStage>,
     /// Parameters of the report stage.
     #[serde(default)]
     pub report: ReportStage,
@@ -164,6 +166,19 @@ pub struct SimStage {
     pub threads: Option<usize>,
 }
 
+/// Options of the study stage: `nape-study <file> --artifacts <OUT> --out <OUT>/study
+/// [--quick]` studies this run's scene bakes (docs/study.md).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyStage {
+    /// The study file (`studies/quick.toml`), relative to the pipeline file; its scenes must
+    /// be among `[sim] scenes`.
+    pub file: PathBuf,
+    /// Apply the study's `[quick]` table.
+    #[serde(default)]
+    pub quick: bool,
+}
+
 /// Options of the report stage (`nape-report`).
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -241,9 +256,9 @@ impl Stage {
 }
 
 /// Every stage name, in order. `scene` and `sim` run once per scene of `[sim] scenes`; the
-/// study stage (error against run time) will run between `sim` and `report`, reading
-/// `<OUT>/sim/` and writing `<OUT>/study/`, which the report then reads.
-pub const STAGES: [&str; 11] = [
+/// study stage (error against run time, stability; only with `[study]`) reads the scene
+/// bakes in `<OUT>/sim/` and writes `<OUT>/study/`, which the report then reads.
+pub const STAGES: [&str; 12] = [
     "anatomy",
     "clean",
     "fit",
@@ -254,6 +269,7 @@ pub const STAGES: [&str; 11] = [
     "check",
     "scene",
     "sim",
+    "study",
     "report",
 ];
 
@@ -329,10 +345,20 @@ impl Pipeline {
             .zip(&scene_bakes)
             .map(|((name, file), baked)| self.sim_stage(name, file, baked))
             .collect();
-        let report = self.report_stage(&cx, [&volume, &constraints, &skin, &bake, &check], &sims);
+        let study = match &self.study {
+            Some(s) => Some(study_stage(&cx, pipeline_path, s, &bake, &scene_bakes)?),
+            None => None,
+        };
+        let report = self.report_stage(
+            &cx,
+            [&volume, &constraints, &skin, &bake, &check],
+            &sims,
+            study.as_ref(),
+        );
         stages.extend([clean, fit, volume, constraints, skin, bake, check]);
         stages.extend(scene_bakes);
         stages.extend(sims);
+        stages.extend(study);
         stages.push(report);
         debug_assert!(stages.iter().all(|s| STAGES.contains(&s.name)));
         Ok(stages)
@@ -478,11 +504,18 @@ impl Pipeline {
         }
     }
 
-    /// `nape-report --artifacts <OUT> --out <OUT>/report --scene <name>... [--view-width W]`:
-    /// keyed by the small files it reads (reports, summaries, the `.pvd` indexes and the
-    /// stage timings); the MCAP and VTU files it also reads are named by `summary.json`
-    /// and `frames.pvd`, which change whenever a simulation reruns.
-    fn report_stage(&self, cx: &Paths<'_>, reads: [&Stage; 5], sims: &[Stage]) -> Stage {
+    /// `nape-report --artifacts <OUT> --out <OUT>/report --scene <name>... [--view-width W]
+    /// [--study <OUT>/study]`: keyed by the small files it reads (reports, summaries, the
+    /// `.pvd` indexes, the study's CSVs and the stage timings); the MCAP and VTU files it
+    /// also reads are named by `summary.json` and `frames.pvd`, which change whenever a
+    /// simulation reruns.
+    fn report_stage(
+        &self,
+        cx: &Paths<'_>,
+        reads: [&Stage; 5],
+        sims: &[Stage],
+        study: Option<&Stage>,
+    ) -> Stage {
         let out_dir = cx.out.join("report");
         let mut args = vec![
             "--artifacts".into(),
@@ -508,6 +541,10 @@ impl Pipeline {
         ];
         for sim in sims {
             inputs.extend(["summary.json", "frames.pvd", "lbs.json"].map(|f| sim.out_dir.join(f)));
+        }
+        if let Some(study) = study {
+            args.extend(["--study".into(), path_arg(&study.out_dir)]);
+            inputs.extend(STUDY_TABLES.map(|f| study.out_dir.join(f)));
         }
         Stage::new("report", "nape-report", args, inputs, out_dir)
     }
@@ -764,6 +801,90 @@ fn check_stage(cx: &Paths<'_>, bake_dir: &Path) -> Stage {
     }
 }
 
+/// The study outputs the report reads.
+const STUDY_TABLES: [&str; 2] = ["error_vs_runtime.csv", "stability.csv"];
+
+/// `nape-study <file> --artifacts <OUT> --out <OUT>/study [--quick]`: the study's sweep and
+/// stability grid on this run's scene bakes. Keyed by the study file, its scene files and
+/// the bakes it reads (each study scene's `<OUT>/sim/<scene>/model.nape`, the full
+/// `<OUT>/bake/model.nape`), not by the simulations: a `[sim]` option changes none of them.
+fn study_stage(
+    cx: &Paths<'_>,
+    pipeline_path: &Path,
+    study: &StudyStage,
+    bake: &Stage,
+    scene_bakes: &[Stage],
+) -> Result<Stage> {
+    let file = cx.resolve(&study.file);
+    let out_dir = cx.out.join("study");
+    let mut inputs = vec![file.clone(), bake.out_dir.join("model.nape")];
+    for (name, scene_file) in study_scenes(&file, study.quick)? {
+        let Some(baked) = scene_bakes
+            .iter()
+            .find(|s| s.instance.as_deref() == Some(name.as_str()))
+        else {
+            bail!(
+                "{}: [study] {}: scene {name:?} is not one of [sim] scenes (the study steps \
+                 the pipeline's scene bakes)",
+                pipeline_path.display(),
+                file.display()
+            );
+        };
+        inputs.extend([baked.outputs[0].clone(), scene_file]);
+    }
+    let mut args = vec![
+        path_arg(&file),
+        "--artifacts".into(),
+        path_arg(cx.out),
+        "--out".into(),
+        path_arg(&out_dir),
+    ];
+    if study.quick {
+        args.push("--quick".into());
+    }
+    Ok(Stage::new("study", "nape-study", args, inputs, out_dir))
+}
+
+/// The scenes a study file steps, as (name, file): `[error] scenes`, or `[quick] scenes`
+/// under `quick` when it has them; a bare name is `../scenes/<name>.toml` from the study
+/// file, a `.toml` entry a path relative to it (as `nape-study` reads them).
+fn study_scenes(file: &Path, quick: bool) -> Result<Vec<(String, PathBuf)>> {
+    let text = std::fs::read_to_string(file).with_context(|| format!("{}", file.display()))?;
+    let t: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let list = |section: &str| t.get(section).and_then(|s| s.get("scenes"));
+    let scenes = match (quick, list("quick")) {
+        (true, Some(q)) => q,
+        _ => list("error").with_context(|| format!("{}: no [error] scenes", file.display()))?,
+    };
+    let base = file.parent().unwrap_or(Path::new("."));
+    let Some(scenes) = scenes.as_array() else {
+        bail!("{}: scenes must be a list of names", file.display());
+    };
+    scenes
+        .iter()
+        .map(|s| {
+            let s = s
+                .as_str()
+                .with_context(|| format!("{}: scenes must be a list of names", file.display()))?;
+            Ok(if s.ends_with(".toml") {
+                let p = base.join(s);
+                let name = p
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
+                (name, p)
+            } else {
+                (
+                    s.to_string(),
+                    base.join("../scenes").join(format!("{s}.toml")),
+                )
+            })
+        })
+        .collect()
+}
+
 /// `nape-phantom --out <OUT>/anatomy --resolution N --seed S [--dirty]`.
 fn phantom_stage(cx: &Paths<'_>, ph: &PhantomStage) -> Stage {
     let out_dir = cx.out.join("anatomy");
@@ -820,11 +941,12 @@ mod tests {
             .stages(Path::new("/p/x.toml"), None, out)
             .unwrap_or_default();
         let names: Vec<&str> = stages.iter().map(|s| s.name).collect();
-        // No [sim] scenes: no scene or sim stage, the report all the same.
+        // No [sim] scenes and no [study]: no scene, sim or study stage, the report all the
+        // same.
         let expected: Vec<&str> = STAGES
             .iter()
             .copied()
-            .filter(|s| !["scene", "sim"].contains(s))
+            .filter(|s| !["scene", "sim", "study"].contains(s))
             .collect();
         assert_eq!(names, expected);
         let volume = &stages[3];
@@ -968,6 +1090,87 @@ mod tests {
             .map(|s| s.params.clone());
         assert!(bake.is_some_and(|p| p.iter().any(|x| x.contains("gravity"))));
         assert!(!sa[5].inputs.contains(&PathBuf::from("/p/x.toml")));
+    }
+
+    /// `SIM` with a `[study]` whose study file (in `dir`) has `scenes` under `[error]` and
+    /// `quick` under `[quick]`.
+    fn with_study(dir: &Path, scenes: &str, quick: &str) -> (Pipeline, PathBuf) {
+        let studies = dir.join("studies");
+        std::fs::create_dir_all(&studies).unwrap_or_else(|e| panic!("{e}"));
+        let file = studies.join("s.toml");
+        std::fs::write(
+            &file,
+            format!("[error]\nscenes = {scenes}\n[quick]\nscenes = {quick}\n"),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let text = format!("{SIM}\n[study]\nfile = \"studies/s.toml\"\nquick = true\n");
+        (pipeline(&text), dir.join("x.toml"))
+    }
+
+    #[test]
+    fn the_study_runs_on_the_scene_bakes_after_the_simulations() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let (p, path) = with_study(dir.path(), r#"["flexion", "other"]"#, r#"["jaw"]"#);
+        let out = Path::new("/o");
+        let stages = p.stages(&path, None, out).unwrap_or_default();
+        let ids: Vec<String> = stages.iter().map(Stage::id).collect();
+        assert_eq!(ids[ids.len() - 3..], ["sim jaw", "study", "report"]);
+        let study = &stages[stages.len() - 2];
+        let file = dir.path().join("studies/s.toml");
+        assert_eq!(study.tool, "nape-study");
+        assert_eq!(
+            study.args,
+            [
+                path_arg(&file),
+                "--artifacts".into(),
+                "/o".into(),
+                "--out".into(),
+                "/o/study".into(),
+                "--quick".into()
+            ]
+        );
+        // --quick: the [quick] scenes; keyed by the bakes, not by the simulations.
+        assert_eq!(
+            study.inputs,
+            [
+                file,
+                PathBuf::from("/o/bake/model.nape"),
+                PathBuf::from("/o/sim/jaw/model.nape"),
+                dir.path().join("studies/../scenes/jaw.toml")
+            ]
+        );
+        let report = &stages[stages.len() - 1];
+        assert!(
+            report
+                .args
+                .ends_with(&["--study".into(), "/o/study".into()])
+        );
+        assert!(
+            report
+                .inputs
+                .contains(&PathBuf::from("/o/study/stability.csv"))
+        );
+        // A [sim] option changes the simulations, not the study.
+        let mut q = p.clone();
+        q.sim.vtu_every = Some(7);
+        let again = q.stages(&path, None, out).unwrap_or_default();
+        let s2 = &again[again.len() - 2];
+        assert_eq!((&s2.args, &s2.inputs), (&study.args, &study.inputs));
+    }
+
+    #[test]
+    fn a_study_scene_must_be_simulated_by_the_pipeline() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let (p, path) = with_study(dir.path(), r#"["flexion"]"#, r#"["rotation"]"#);
+        let err = p
+            .stages(&path, None, Path::new("/o"))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("x.toml") && err.contains("\"rotation\" is not one of [sim] scenes"),
+            "{err}"
+        );
     }
 
     #[test]
