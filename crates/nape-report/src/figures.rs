@@ -465,7 +465,7 @@ mod tests {
         let count = |img: &Image, hit: &dyn Fn([u8; 4]) -> bool| {
             (0..img.height())
                 .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
-                .filter(|&(x, y)| img.pixel(x, y).is_some_and(|p| hit(p)))
+                .filter(|&(x, y)| img.pixel(x, y).is_some_and(hit))
                 .count()
         };
         let red = |p: [u8; 4]| p[0] > 200 && p[1] < 40 && p[2] < 40;
