@@ -433,15 +433,21 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     assert!(log4.contains("report: running"), "{log4}");
 }
 
-/// A CSV file as a header and rows (no field of the study's tables the test reads holds a
-/// quoted comma before it).
+/// A CSV file as a header and rows.
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text
-        .lines()
-        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
-    let header = lines.next().unwrap();
-    (header, lines.collect())
+    let mut reader =
+        csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header = reader
+        .headers()
+        .unwrap()
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let rows = reader
+        .records()
+        .map(|r| r.unwrap().iter().map(str::to_string).collect())
+        .collect();
+    (header, rows)
 }
 
 /// The study's section of the report: the error plot of the studied scene, and the stability

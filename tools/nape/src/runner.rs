@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::pipeline::{OnFailure, Pipeline, Stage};
+use crate::pipeline::{OnFailure, Pipeline, STAGES, Stage};
 
 /// The stage timings file in `<OUT>/logs/`: every stage's last run (seconds, outcome), which
 /// the report shows. The report stage reads it, so its own run is not written there.
@@ -122,7 +122,13 @@ pub fn run(
         );
     }
     for (i, stage) in stages.iter().enumerate() {
-        forced |= opts.from.as_deref() == Some(stage.name);
+        // `--from X` forces X and every later stage, also when the pipeline has no X stage
+        // (`--from study` without `[study]` still reruns the report).
+        let rank = |name: &str| STAGES.iter().position(|s| *s == name);
+        forced |= opts
+            .from
+            .as_deref()
+            .is_some_and(|f| rank(stage.name) >= rank(f));
         let tool = bin_dir.join(stage.tool);
         if !tool.is_file() {
             bail!(
