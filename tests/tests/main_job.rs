@@ -329,6 +329,28 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     }
     assert!(!log2.contains("running"), "{log2}");
 
+    // --from study: the study and the report rerun, nothing else.
+    let forced = Command::new(&nape)
+        .arg("run")
+        .arg(&pipeline)
+        .arg("--out")
+        .arg(out.path())
+        .args(["--from", "study"])
+        .output()
+        .unwrap();
+    let log_f = String::from_utf8_lossy(&forced.stdout).into_owned();
+    assert!(forced.status.success(), "{log_f}");
+    for stage in STAGES {
+        let expected = match stage {
+            "study" | "report" => "running (forced by --from)",
+            _ => "up to date",
+        };
+        assert!(
+            log_f.contains(&format!("{stage}: {expected}")),
+            "{stage}: {log_f}"
+        );
+    }
+
     // One simulation parameter changed: only the simulations and the report rerun (the
     // study steps the scene bakes, which a [sim] option does not change).
     quick_pipeline(pipelines.path(), 10, "", Some(&study));
