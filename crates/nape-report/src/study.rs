@@ -171,7 +171,9 @@ fn errors(b: &mut Builder, dir: &Path, rows: &[ErrorRow]) {
          reference over every sample against its wall time of stepping per simulated second, \
          both axes logarithmic. Backward Euler blue, Newmark green, the Pareto front (no \
          setting both faster and more accurate) joined and ringed in red, the default setting \
-         (backward Euler, 1/60 s, one linearized solve, direct, scene bake) ringed in black.",
+         (backward Euler, 1/60 s, one linearized solve, direct, scene bake) ringed in black. \
+         Wall times on a shared machine are noisy, so the front can move between runs; the \
+         CSV's cpu_ms_per_sim_s column has the on-CPU time of the stepping thread.",
         dir.display()
     ));
     let mut scenes: Vec<&str> = Vec::new();
