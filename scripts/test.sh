@@ -35,6 +35,23 @@ if [ -d tests/python ] && compgen -G "tests/python/test_*.py" >/dev/null; then
   # The Python clients load real baked models: the main job's, and two scene bakes. The C
   # library is where cargo test built it (only cargo build copies it up to target/release).
   NAPE_MODELS="$models/default/bake/model.nape:$models/flexion.nape:$models/jaw-open.nape" \
+  NAPE_RUN_DIR="$(pwd)/$models/default" \
   NAPE_CAPI_LIB="$(pwd)/target/release/deps/libnape_capi.a" \
   NAPE_BIN_DIR="$(pwd)/target/release" .venv/bin/python -m pytest -q tests/python
 fi
+
+# The viewer (report/viewer.html; docs/report.md, "The viewer"): the committed bundle is
+# current, and the page plays in headless Chromium, on the test models' own report (the
+# export stage's motion.glb) and on fixture motion over their meshes
+# (viewer/test/make_motion_glb.py, independent of nape-export).
+echo "-- [+${SECONDS}s] viewer: bundle check and headless Chromium"
+fixture=target/test-models/viewer-fixture
+rm -rf "$fixture"
+mkdir -p "$fixture"
+cp -rs "$(pwd)/$models/default/." "$fixture/"
+rm -rf "$fixture/report"
+.venv/bin/python viewer/test/make_motion_glb.py --artifacts "$fixture" --scene flexion \
+  --out "$fixture/sim/flexion/motion.glb"
+target/release/nape-report --artifacts "$fixture" --out "$fixture/report" --scene flexion >/dev/null
+NAPE_VIEWER_REPORTS="$(pwd)/$models/default/report:$(pwd)/$fixture/report" npm --prefix viewer test
+echo "-- [+${SECONDS}s] viewer tests done"

@@ -18,7 +18,7 @@ use nape_tests::tool;
 use serde_json::Value;
 
 /// Every stage of the test pipeline, in order (as `nape run` names them).
-const STAGES: [&str; 14] = [
+const STAGES: [&str; 16] = [
     "anatomy",
     "clean",
     "fit",
@@ -31,6 +31,8 @@ const STAGES: [&str; 14] = [
     "scene jaw-open",
     "sim flexion",
     "sim jaw-open",
+    "export flexion",
+    "export jaw-open",
     "study",
     "report",
 ];
@@ -268,9 +270,15 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
             "frames.pvd",
             "summary.json",
             "lbs.json",
+            "motion.glb",
+            "export.json",
         ] {
             assert!(dir.join(f).is_file(), "{scene}: {f}");
         }
+        let export: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("export.json")).unwrap())
+                .unwrap();
+        assert_eq!(export["frames"], 16, "{scene}: 0.5 s at 30 fps");
         let summary: Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
@@ -319,6 +327,16 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
         "{md}"
     );
     assert!(!md.contains("Could not read"), "{md}");
+    // The viewer beside it (docs/report.md, "The viewer"), linked from index.html.
+    assert!(html.contains("<a href=\"viewer.html\">"), "no viewer link");
+    let viewer = std::fs::read_to_string(report.join("viewer.html")).unwrap();
+    for scene in SCENES {
+        assert!(
+            viewer.contains(&format!("\"name\":\"{scene}\"")),
+            "{scene} not in viewer.html"
+        );
+    }
+    assert!(report.join("viewer-data/viewer.js").is_file());
     study_in_report(out.path(), &html, &md);
 
     let second = run();
@@ -352,7 +370,8 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     }
 
     // One simulation parameter changed: only the simulations and the report rerun (the
-    // study steps the scene bakes, which a [sim] option does not change).
+    // exports are keyed by the recordings, which `vtu_every` leaves byte for byte the same;
+    // the study steps the scene bakes, which a [sim] option does not change).
     quick_pipeline(pipelines.path(), 10, "", Some(&study));
     let third = run();
     let log3 = String::from_utf8_lossy(&third.stdout).into_owned()
@@ -449,6 +468,10 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
             "{md}"
         );
         assert!(report.join(format!("{scene}-frames.png")).is_file());
+        assert!(
+            log4.contains(&format!("export {scene}: running")),
+            "a failed run is exported too: {log4}"
+        );
     }
     assert_eq!(failed, 1, "only the crash scene fails: {log4}");
     assert_eq!(fourth.status.code(), Some(3), "{log4}");

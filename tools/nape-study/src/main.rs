@@ -81,8 +81,19 @@ fn bake_models(
 }
 
 fn run(args: &Args) -> Result<bool, StudyError> {
-    let study = Study::load(&args.study, args.quick)?;
     let machine = machine();
+    if nape_study::peers::config::is_peers_study(&args.study) {
+        if args.artifacts.is_some() {
+            return Err(StudyError::Study {
+                path: args.study.clone(),
+                message: "a peers study runs its own pipeline: --artifacts does not apply".into(),
+            });
+        }
+        let study = nape_study::peers::config::PeersStudy::load(&args.study, args.quick)?;
+        nape_study::peers::run(&study, args.anatomy.as_deref(), &args.out, &machine)?;
+        return Ok(true);
+    }
+    let study = Study::load(&args.study, args.quick)?;
     let progress = indicatif::MultiProgress::new();
     let scene_models = match &args.artifacts {
         Some(dir) => models::from_artifacts(&study, dir)?,

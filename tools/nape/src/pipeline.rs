@@ -255,10 +255,10 @@ impl Stage {
     }
 }
 
-/// Every stage name, in order. `scene` and `sim` run once per scene of `[sim] scenes`; the
-/// study stage (error against run time, stability; only with `[study]`) reads the scene
-/// bakes in `<OUT>/sim/` and writes `<OUT>/study/`, which the report then reads.
-pub const STAGES: [&str; 12] = [
+/// Every stage name, in order. `scene`, `sim` and `export` run once per scene of `[sim]
+/// scenes`; the study stage (error against run time, stability; only with `[study]`) reads
+/// the scene bakes in `<OUT>/sim/` and writes `<OUT>/study/`, which the report then reads.
+pub const STAGES: [&str; 13] = [
     "anatomy",
     "clean",
     "fit",
@@ -269,9 +269,13 @@ pub const STAGES: [&str; 12] = [
     "check",
     "scene",
     "sim",
+    "export",
     "study",
     "report",
 ];
+
+/// The layers the `export` stage writes into `motion.glb` (everything the viewer toggles).
+pub const EXPORT_LAYERS: &str = "skin,bones,muscles,springs";
 
 /// What every stage builder needs: where relative paths in the pipeline file start, and the
 /// output root.
@@ -345,6 +349,7 @@ impl Pipeline {
             .zip(&scene_bakes)
             .map(|((name, file), baked)| self.sim_stage(name, file, baked))
             .collect();
+        let exports: Vec<Stage> = sims.iter().map(export_stage).collect();
         let study = match &self.study {
             Some(s) => Some(study_stage(&cx, pipeline_path, s, &bake, &scene_bakes)?),
             None => None,
@@ -353,11 +358,13 @@ impl Pipeline {
             &cx,
             [&volume, &constraints, &skin, &bake, &check],
             &sims,
+            &exports,
             study.as_ref(),
         );
         stages.extend([clean, fit, volume, constraints, skin, bake, check]);
         stages.extend(scene_bakes);
         stages.extend(sims);
+        stages.extend(exports);
         stages.extend(study);
         stages.push(report);
         debug_assert!(stages.iter().all(|s| STAGES.contains(&s.name)));
@@ -506,14 +513,15 @@ impl Pipeline {
 
     /// `nape-report --artifacts <OUT> --out <OUT>/report --scene <name>... [--view-width W]
     /// [--study <OUT>/study]`: keyed by the small files it reads (reports, summaries, the
-    /// `.pvd` indexes, the study's CSVs and the stage timings); the MCAP and VTU files it
-    /// also reads are named by `summary.json` and `frames.pvd`, which change whenever a
-    /// simulation reruns.
+    /// `.pvd` indexes, the study's CSVs and the stage timings) and by each scene's
+    /// `motion.glb`, which the viewer embeds; the MCAP and VTU files it also reads are named
+    /// by `summary.json` and `frames.pvd`, which change whenever a simulation reruns.
     fn report_stage(
         &self,
         cx: &Paths<'_>,
         reads: [&Stage; 5],
         sims: &[Stage],
+        exports: &[Stage],
         study: Option<&Stage>,
     ) -> Stage {
         let out_dir = cx.out.join("report");
@@ -542,6 +550,7 @@ impl Pipeline {
         for sim in sims {
             inputs.extend(["summary.json", "frames.pvd", "lbs.json"].map(|f| sim.out_dir.join(f)));
         }
+        inputs.extend(exports.iter().map(|e| e.outputs[0].clone()));
         if let Some(study) = study {
             args.extend(["--study".into(), path_arg(&study.out_dir)]);
             inputs.extend(STUDY_TABLES.map(|f| study.out_dir.join(f)));
@@ -782,6 +791,32 @@ impl Pipeline {
 
 /// `nape-check <OUT>/bake/model.nape --report <OUT>/check/report.json`: fails the pipeline
 /// when the baked model breaks an invariant.
+/// `nape-export <OUT>/sim/<scene>/trajectory.mcap --model <OUT>/sim/<scene>/model.nape --out
+/// <OUT>/sim/<scene>/motion.glb --layers skin,bones,muscles,springs --report
+/// <OUT>/sim/<scene>/export.json` (docs/export.md), keyed by the recording and the model; it
+/// shares the scene's directory, owning `motion.glb` and `export.json`.
+fn export_stage(sim: &Stage) -> Stage {
+    let dir = sim.out_dir.clone();
+    let (trajectory, model) = (dir.join("trajectory.mcap"), dir.join("model.nape"));
+    let outputs = vec![dir.join("motion.glb"), dir.join("export.json")];
+    let args = vec![
+        path_arg(&trajectory),
+        "--model".into(),
+        path_arg(&model),
+        "--out".into(),
+        path_arg(&outputs[0]),
+        "--layers".into(),
+        EXPORT_LAYERS.into(),
+        "--report".into(),
+        path_arg(&outputs[1]),
+    ];
+    Stage {
+        instance: sim.instance.clone(),
+        outputs,
+        ..Stage::new("export", "nape-export", args, vec![trajectory, model], dir)
+    }
+}
+
 fn check_stage(cx: &Paths<'_>, bake_dir: &Path) -> Stage {
     let out_dir = cx.out.join("check");
     Stage {
@@ -946,7 +981,7 @@ mod tests {
         let expected: Vec<&str> = STAGES
             .iter()
             .copied()
-            .filter(|s| !["scene", "sim", "study"].contains(s))
+            .filter(|s| !["scene", "sim", "export", "study"].contains(s))
             .collect();
         assert_eq!(names, expected);
         let volume = &stages[3];
@@ -1022,6 +1057,8 @@ mod tests {
                 "scene jaw",
                 "sim flexion",
                 "sim jaw",
+                "export flexion",
+                "export jaw",
                 "report"
             ]
         );
@@ -1057,7 +1094,31 @@ mod tests {
             sim.on_failure,
             OnFailure::SimulationSummary("/o/sim/jaw/summary.json".into())
         );
-        let report = &stages[11];
+        let export = &stages[12];
+        assert_eq!(export.tool, "nape-export");
+        assert_eq!(
+            export.args,
+            [
+                "/o/sim/jaw/trajectory.mcap",
+                "--model",
+                "/o/sim/jaw/model.nape",
+                "--out",
+                "/o/sim/jaw/motion.glb",
+                "--layers",
+                EXPORT_LAYERS,
+                "--report",
+                "/o/sim/jaw/export.json"
+            ]
+        );
+        assert_eq!(
+            export.inputs,
+            [
+                PathBuf::from("/o/sim/jaw/trajectory.mcap"),
+                PathBuf::from("/o/sim/jaw/model.nape")
+            ]
+        );
+        assert_eq!(export.outputs[0], Path::new("/o/sim/jaw/motion.glb"));
+        let report = &stages[13];
         assert_eq!(report.args[4..], ["--scene", "flexion", "--scene", "jaw"]);
         assert!(
             report
@@ -1067,6 +1128,12 @@ mod tests {
         assert!(
             !report.inputs.iter().any(|i| i.ends_with("trajectory.mcap")),
             "the report is keyed by the summaries, not the recordings"
+        );
+        assert!(
+            report
+                .inputs
+                .contains(&PathBuf::from("/o/sim/jaw/motion.glb")),
+            "the viewer embeds each scene's motion.glb"
         );
     }
 
@@ -1114,7 +1181,7 @@ mod tests {
         let out = Path::new("/o");
         let stages = p.stages(&path, None, out).unwrap_or_default();
         let ids: Vec<String> = stages.iter().map(Stage::id).collect();
-        assert_eq!(ids[ids.len() - 3..], ["sim jaw", "study", "report"]);
+        assert_eq!(ids[ids.len() - 3..], ["export jaw", "study", "report"]);
         let study = &stages[stages.len() - 2];
         let file = dir.path().join("studies/s.toml");
         assert_eq!(study.tool, "nape-study");
