@@ -652,6 +652,73 @@ impl Element {
         &self.stiffness[i * self.kind.node_count() + j]
     }
 
+    /// `p = K y` for node vectors `y` (first `node_count` entries of each slice): the rest
+    /// stiffness applied to displacements in the element's rotated frame. A linear
+    /// tetrahedron's `K_ij = V (λ gᵢ gⱼᵀ + μ gⱼ gᵢᵀ + μ (gᵢ·gⱼ) I)` (gᵢ its shape-function
+    /// gradients) makes this `pᵢ = V σ gᵢ` with the stress `σ = λ tr ε I + 2 μ ε` of the
+    /// strain `ε = sym Σⱼ yⱼ gⱼᵀ`: 13 3-vector products instead of 16 block products.
+    pub fn apply_stiffness(&self, y: &[Vector3<f64>], p: &mut [Vector3<f64>]) {
+        let n = self.kind.node_count();
+        if self.kind == ElementKind::Tet4 {
+            let g = &self.centroid_gradients;
+            let mut grad = Matrix3::zeros();
+            for k in 0..4 {
+                grad += y[k] * g[k].transpose();
+            }
+            let (lambda, mu) = self.lame;
+            let eps = (grad + grad.transpose()) * 0.5;
+            let sigma =
+                (Matrix3::identity() * (lambda * eps.trace()) + eps * (2.0 * mu)) * self.volume;
+            for i in 0..4 {
+                p[i] = sigma * g[i];
+            }
+            return;
+        }
+        for i in 0..n {
+            let mut pi = Vector3::zeros();
+            for j in 0..n {
+                pi += self.stiffness[i * n + j] * y[j];
+            }
+            p[i] = pi;
+        }
+    }
+
+    /// Calls `add(i, j, s R K_ij Rᵀ)` for every block of the lower triangle (`j ≤ i`) of
+    /// the stiffness rotated by `r` and scaled by `s`: the warped tangent's blocks. For a
+    /// linear tetrahedron from the rotated gradients `rᵢ = R gᵢ`:
+    /// `R K_ij Rᵀ = V (λ rᵢ rⱼᵀ + μ rⱼ rᵢᵀ + μ (gᵢ·gⱼ) I)`.
+    pub fn rotated_stiffness_blocks(
+        &self,
+        r: &Matrix3<f64>,
+        s: f64,
+        mut add: impl FnMut(usize, usize, &Matrix3<f64>),
+    ) {
+        let n = self.kind.node_count();
+        if self.kind == ElementKind::Tet4 {
+            let g = &self.centroid_gradients;
+            let rg = [r * g[0], r * g[1], r * g[2], r * g[3]];
+            let (lambda, mu) = self.lame;
+            let (l, m) = (lambda * self.volume * s, mu * self.volume * s);
+            for i in 0..4 {
+                for j in 0..=i {
+                    let mut b = rg[i] * (rg[j] * l).transpose() + rg[j] * (rg[i] * m).transpose();
+                    let d = m * g[i].dot(&g[j]);
+                    b[(0, 0)] += d;
+                    b[(1, 1)] += d;
+                    b[(2, 2)] += d;
+                    add(i, j, &b);
+                }
+            }
+            return;
+        }
+        let rt = r.transpose();
+        for i in 0..n {
+            for j in 0..=i {
+                add(i, j, &(r * (self.stiffness[i * n + j] * rt) * s));
+            }
+        }
+    }
+
     /// The number of Gauss points.
     pub fn quadrature_count(&self) -> usize {
         self.quadrature_weights.len()
@@ -803,13 +870,9 @@ impl Element {
             z[k] = rt * x[k].coords;
             y[k] = z[k] - self.rest[k];
         }
+        self.apply_stiffness(&y[..n], &mut p[..n]);
         for i in 0..n {
-            let mut pi = Vector3::zeros();
-            for j in 0..n {
-                pi += self.stiffness[i * n + j] * y[j];
-            }
-            p[i] = pi;
-            out.forces[i] = -(r * pi);
+            out.forces[i] = -(r * p[i]);
         }
     }
 
@@ -1108,6 +1171,47 @@ mod tests {
             }
             assert_eq!(a.min_det_f, b.min_det_f);
         }
+    }
+
+    #[test]
+    fn the_tetrahedron_stiffness_shortcuts_equal_the_stiffness_blocks() {
+        let material = Material {
+            youngs_modulus: 50e6,
+            poisson_ratio: 0.4,
+            density: 1060.0,
+        };
+        let mut seed = 11;
+        let rest: Vec<Point3<f64>> = [
+            [0., 0., 0.],
+            [1.1, 0.1, 0.],
+            [0.2, 0.9, 0.1],
+            [0.1, 0.2, 1.2],
+        ]
+        .iter()
+        .map(|&c| Point3::from(c) * 0.004)
+        .collect();
+        let e = Element::new(ElementKind::Tet4, &rest, &material).expect("tetrahedron");
+        let y: Vec<Vector3<f64>> = (0..4).map(|_| matrix(&mut seed).column(0) * 1e-4).collect();
+        let mut p = [Vector3::zeros(); 4];
+        e.apply_stiffness(&y, &mut p);
+        for i in 0..4 {
+            let want: Vector3<f64> = (0..4).map(|j| e.stiffness_block(i, j) * y[j]).sum();
+            assert!(
+                (p[i] - want).norm() <= 1e-12 * want.norm().max(1e-30),
+                "node {i}"
+            );
+        }
+        let r = nalgebra::Rotation3::new(Vector3::new(0.7, -0.2, 1.9)).into_inner();
+        let mut seen = 0;
+        e.rotated_stiffness_blocks(&r, 0.3, |i, j, b| {
+            let want = r * e.stiffness_block(i, j) * r.transpose() * 0.3;
+            assert!(
+                (b - want).norm() <= 1e-12 * want.norm().max(1.0),
+                "block ({i}, {j})"
+            );
+            seen += 1;
+        });
+        assert_eq!(seen, 10);
     }
 
     #[test]

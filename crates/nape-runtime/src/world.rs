@@ -2734,6 +2734,7 @@ fn fe_chunk<A: Adder>(
     // Velocities and the `K δ` term's displacements in the element's rotated frame.
     let mut rv = [Vector3::zeros(); fem::MAX_NODES];
     let mut rd = [Vector3::zeros(); fem::MAX_NODES];
+    let mut kv = [Vector3::zeros(); fem::MAX_NODES];
     for e in elements {
         let n = e.element.kind().node_count();
         for k in 0..n {
@@ -2766,20 +2767,15 @@ fn fe_chunk<A: Adder>(
                     rd[k] = rt * Vector3::new(dl[d], dl[d + 1], dl[d + 2]);
                 }
             }
+            e.element.apply_stiffness(&rv[..n], &mut kv[..n]);
             for i in 0..n {
-                let mut kv = Vector3::zeros();
-                let mut kd = Vector3::zeros();
-                for j in 0..n {
-                    let kij = e.element.stiffness_block(i, j);
-                    kv += kij * rv[j];
-                    if delta.is_some() {
-                        kd += kij * rd[j];
-                    }
-                }
-                damp[i] = -(rot * kv) * beta;
-                if delta.is_some() {
+                damp[i] = -(rot * kv[i]) * beta;
+            }
+            if delta.is_some() {
+                e.element.apply_stiffness(&rd[..n], &mut kv[..n]);
+                for i in 0..n {
                     let di = 3 * e.nodes[i] as usize;
-                    let kd = rot * kd;
+                    let kd = rot * kv[i];
                     for c in 0..3 {
                         out.kd[di + c] += kd[c];
                     }
@@ -2810,11 +2806,9 @@ fn fe_chunk<A: Adder>(
         if let Some((a, hth)) = asm.as_mut() {
             // h² K + h β K, rotated: (h² + h β) R K Rᵀ.
             let scale = *hth * *hth + *hth * e.rayleigh.beta;
-            for i in 0..n {
-                let di = 3 * e.nodes[i] as usize;
-                for j in 0..=i {
-                    let dj = 3 * e.nodes[j] as usize;
-                    let blk = rot * (e.element.stiffness_block(i, j) * rt) * scale;
+            e.element
+                .rotated_stiffness_blocks(&rot, scale, |i, j, blk| {
+                    let (di, dj) = (3 * e.nodes[i] as usize, 3 * e.nodes[j] as usize);
                     if i == j {
                         for r in 0..3 {
                             for c in 0..=r {
@@ -2828,8 +2822,7 @@ fn fe_chunk<A: Adder>(
                             }
                         }
                     }
-                }
-            }
+                });
         }
     }
     (inverted, potential)
