@@ -1,15 +1,17 @@
 //! The linear blend skinning comparison (`lbs.json`, `lbs.md`): the same run's bone poses
 //! drive an LBS skin (nape-lbs), and at every VTU frame both skins are measured on the
 //! simulated skin region (the vertices the physics simulates):
-//! - the volume enclosed by the region's triangles closed by caps over its boundary loops,
-//!   relative to rest;
+//! - the volume of the neck (nape-lbs `NeckRegion`): the skin triangles between the two
+//!   planes of the scene's region of interest (`scene.roi_z`, at rest), closed by a cap over
+//!   each of its two boundary loops that follows its body, relative to rest; `null` with the
+//!   reason when it cannot be closed (never a wrong number);
 //! - vertices inside a bone (posed surfaces) and inside an FE muscle element (the physics'
 //!   deformed muscles, the only muscles there are);
 //! - for FE-bound vertices, the distance to the muscle point they are bound to (the body
 //!   end of their connecting spring, where the physics has it), and its change from rest.
 
 use nape_format::{Anchor, BindingKind, Model, Pose};
-use nape_lbs::measure::{BoneInside, ElementGrid, RegionVolume, Stats, poses};
+use nape_lbs::measure::{BoneInside, ElementGrid, NeckRegion, Stats, poses};
 use nape_lbs::{LbsOptions, Weights};
 use nape_runtime::World;
 use serde::Serialize;
@@ -17,10 +19,13 @@ use serde::Serialize;
 /// One skin's measures at one frame.
 #[derive(Clone, Debug, Serialize)]
 pub struct Side {
-    /// Enclosed volume, m³.
-    pub volume_m3: f64,
+    /// Enclosed volume, m³ (`None`: not measurable, see `volume_unmeasurable`).
+    pub volume_m3: Option<f64>,
     /// `(V − V₀) / V₀`.
-    pub volume_change: f64,
+    pub volume_change: Option<f64>,
+    /// Why the volume cannot be measured at this frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub volume_unmeasurable: Option<String>,
     /// Region vertices inside a bone.
     pub inside_bones: usize,
     /// Region vertices inside an FE muscle element.
@@ -47,10 +52,15 @@ pub struct Frame {
 /// Aggregates of one method over the frames.
 #[derive(Clone, Debug, Serialize)]
 pub struct Aggregate {
-    /// Largest `|ΔV/V₀|`, signed, %.
-    pub volume_change_peak_pct: f64,
-    /// `ΔV/V₀` at the last frame, %.
-    pub volume_change_final_pct: f64,
+    /// Largest `|ΔV/V₀|`, signed, % (`None` when any frame is not measurable).
+    pub volume_change_peak_pct: Option<f64>,
+    /// `ΔV/V₀` at the last frame, % (`None` when it is not measurable).
+    pub volume_change_final_pct: Option<f64>,
+    /// Frames whose volume is not measurable.
+    pub volume_unmeasurable_frames: usize,
+    /// The first reason, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub volume_unmeasurable: Option<String>,
     /// Region vertices inside bones at rest / at most.
     pub inside_bones_rest: usize,
     /// At most over the frames.
@@ -82,16 +92,23 @@ pub struct Report {
     pub influences_max: usize,
     /// Mean influences.
     pub influences_mean: f64,
-    /// Region vertices.
+    /// Region vertices (simulated skin vertices: the counts and distances).
     pub region_vertices: usize,
-    /// Region triangles and boundary loops closed.
+    /// The volume's region: skin triangles between the planes.
     pub region_triangles: usize,
-    /// Loops.
+    /// Boundary loops closed by caps (2 when measurable).
     pub region_loops: usize,
+    /// The volume's planes, `z` at rest, m.
+    pub volume_planes_z: [f64; 2],
+    /// The bodies the lower and upper caps follow, with their weights (`world`: still).
+    pub volume_cap_bodies: Vec<String>,
+    /// Why the region cannot be closed at all, if so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub volume_region_error: Option<String>,
     /// FE-bound region vertices.
     pub fe_bound_vertices: usize,
-    /// Rest volume, m³.
-    pub rest_volume_m3: f64,
+    /// Rest volume, m³ (`None`: the region cannot be closed).
+    pub rest_volume_m3: Option<f64>,
     /// Physics aggregates.
     pub physics: Aggregate,
     /// LBS aggregates.
@@ -108,13 +125,31 @@ pub struct Report {
 pub struct Comparison {
     /// The LBS weights.
     pub weights: Weights,
-    region: RegionVolume,
+    region: Result<NeckRegion, String>,
+    planes: [f64; 2],
+    cap_bodies: Vec<String>,
     bones: BoneInside,
     simulated: Vec<usize>,
     fe_bound: Vec<(usize, usize)>,
     rest_distance: Vec<f64>,
-    rest_volume: f64,
+    rest_volume: Option<f64>,
     frames: Vec<Frame>,
+}
+
+/// The volume's planes: the scene's region of interest, or the z range of the simulated skin.
+fn volume_planes(model: &Model) -> [f64; 2] {
+    if let Some(s) = &model.scene {
+        return s.roi_z;
+    }
+    let z = model
+        .skin
+        .vertices
+        .iter()
+        .zip(&model.skin.bindings)
+        .filter(|(_, b)| b.kind != BindingKind::Static)
+        .map(|(v, _)| v[2]);
+    let (lo, hi) = z.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| (a.min(z), b.max(z)));
+    [lo, hi]
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -160,9 +195,34 @@ impl Comparison {
             .map(|b| b.kind != BindingKind::Static)
             .collect();
         let simulated: Vec<usize> = (0..sim.len()).filter(|&v| sim[v]).collect();
-        let region = RegionVolume::new(&model.skin.triangles, |v| {
-            sim.get(v as usize).copied().unwrap_or(false)
-        });
+        let planes = volume_planes(model);
+        let region = NeckRegion::new(
+            &model.skin.vertices,
+            &model.skin.triangles,
+            planes,
+            &weights.influences,
+        )
+        .map_err(|e| e.to_string());
+        let cap_bodies = match &region {
+            Ok(r) => r
+                .caps()
+                .iter()
+                .map(|c| {
+                    c.bodies
+                        .iter()
+                        .filter(|x| x.1 >= 0.005)
+                        .map(|&(b, w)| {
+                            let name = b
+                                .and_then(|b| model.bodies.get(b))
+                                .map_or("world", |b| b.name.as_str());
+                            format!("{name} {w:.2}")
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .collect(),
+            Err(_) => Vec::new(),
+        };
         let bones = BoneInside::new(model, |_| true)?;
         let mut fe_bound = Vec::new();
         let mut rest_distance = Vec::new();
@@ -175,10 +235,16 @@ impl Comparison {
                 rest_distance.push(dist(&model.skin.vertices[v], &p));
             }
         }
-        let rest_volume = region.volume(&model.skin.vertices);
+        let still = vec![nalgebra::Isometry3::identity(); model.bodies.len()];
+        let rest_volume = region
+            .as_ref()
+            .ok()
+            .and_then(|r| r.volume(&model.skin.vertices, &still).ok());
         Ok(Comparison {
             weights,
             region,
+            planes,
+            cap_bodies,
             bones,
             simulated,
             fe_bound,
@@ -194,8 +260,12 @@ impl Comparison {
         anchors: &[[f64; 3]],
         grid: &ElementGrid,
         posed: &[nalgebra::Isometry3<f64>],
+        moves: &[nalgebra::Isometry3<f64>],
     ) -> Side {
-        let volume = self.region.volume(x);
+        let volume = match &self.region {
+            Ok(r) => r.volume(x, moves).map_err(|e| e.to_string()),
+            Err(e) => Err(format!("the region cannot be closed: {e}")),
+        };
         let d: Vec<f64> = self
             .fe_bound
             .iter()
@@ -203,12 +273,12 @@ impl Comparison {
             .map(|(&(v, _), a)| dist(&x[v], a))
             .collect();
         Side {
-            volume_m3: volume,
-            volume_change: if self.rest_volume != 0.0 {
-                (volume - self.rest_volume) / self.rest_volume
-            } else {
-                0.0
+            volume_m3: volume.as_ref().ok().copied(),
+            volume_change: match (&volume, self.rest_volume) {
+                (Ok(v), Some(v0)) => Some((v - v0) / v0),
+                _ => None,
             },
+            volume_unmeasurable: volume.err(),
             inside_bones: self
                 .simulated
                 .iter()
@@ -249,10 +319,15 @@ impl Comparison {
             .map(|&(_, a)| world.anchor_position(a))
             .collect();
         let posed = poses(body_poses);
+        let moves: Vec<nalgebra::Isometry3<f64>> = posed
+            .iter()
+            .zip(&self.weights.rest_poses)
+            .map(|(p, r)| p * r.inverse())
+            .collect();
         let frame = Frame {
             time,
-            physics: self.side(physics, &anchors, &grid, &posed),
-            lbs: self.side(lbs, &anchors, &grid, &posed),
+            physics: self.side(physics, &anchors, &grid, &posed, &moves),
+            lbs: self.side(lbs, &anchors, &grid, &posed, &moves),
             lbs_minus_physics: Stats::of(
                 self.simulated.iter().map(|&v| dist(&physics[v], &lbs[v])),
             ),
@@ -262,14 +337,17 @@ impl Comparison {
 
     fn aggregate(&self, pick: impl Fn(&Frame) -> &Side) -> Aggregate {
         let sides: Vec<&Side> = self.frames.iter().map(&pick).collect();
-        let peak = sides
-            .iter()
-            .map(|s| s.volume_change)
-            .fold(0.0_f64, |a, b| if b.abs() > a.abs() { b } else { a });
+        let changes: Option<Vec<f64>> = sides.iter().map(|s| s.volume_change).collect();
+        let peak = changes.map(|c| {
+            c.into_iter()
+                .fold(0.0_f64, |a, b| if b.abs() > a.abs() { b } else { a })
+        });
         let first = sides.first();
         Aggregate {
-            volume_change_peak_pct: 100.0 * peak,
-            volume_change_final_pct: 100.0 * sides.last().map_or(0.0, |s| s.volume_change),
+            volume_change_peak_pct: peak.map(|p| 100.0 * p),
+            volume_change_final_pct: sides.last().and_then(|s| s.volume_change).map(|c| 100.0 * c),
+            volume_unmeasurable_frames: sides.iter().filter(|s| s.volume_change.is_none()).count(),
+            volume_unmeasurable: sides.iter().find_map(|s| s.volume_unmeasurable.clone()),
             inside_bones_rest: first.map_or(0, |s| s.inside_bones),
             inside_bones_max: sides.iter().map(|s| s.inside_bones).max().unwrap_or(0),
             inside_muscles_rest: first.map_or(0, |s| s.inside_muscles),
@@ -302,8 +380,11 @@ impl Comparison {
             influences_max,
             influences_mean,
             region_vertices: self.simulated.len(),
-            region_triangles: self.region.triangle_count(),
-            region_loops: self.region.loop_count(),
+            region_triangles: self.region.as_ref().map_or(0, |r| r.triangle_count()),
+            region_loops: self.region.as_ref().map_or(0, |_| 2),
+            volume_planes_z: self.planes,
+            volume_cap_bodies: self.cap_bodies.clone(),
+            volume_region_error: self.region.as_ref().err().cloned(),
             fe_bound_vertices: self.fe_bound.len(),
             rest_volume_m3: self.rest_volume,
             physics: self.aggregate(|f| &f.physics),
@@ -333,29 +414,40 @@ impl Report {
     pub fn markdown(&self) -> String {
         let (p, l) = (&self.physics, &self.lbs);
         let mut s = format!(
-            "# LBS vs physics: {}\n\nRegion: {} simulated skin vertices, {} triangles closed over {} boundary loops (rest volume {:.1} cm³); {} vertices bound to FE muscles; {} frames compared.\nLBS weights: {}.\n\n| measure | physics | LBS |\n|---|---|---|\n",
+            "# LBS vs physics: {}\n\nRegion: {} simulated skin vertices; {} vertices bound to FE muscles; {} frames compared.\nNeck volume: {}.\nLBS weights: {}.\n\n| measure | physics | LBS |\n|---|---|---|\n",
             self.scene,
             self.region_vertices,
-            self.region_triangles,
-            self.region_loops,
-            self.rest_volume_m3 * 1e6,
             self.fe_bound_vertices,
             self.frames.len(),
+            match (&self.volume_region_error, self.rest_volume_m3) {
+                (Some(e), _) => format!("not measurable ({e})"),
+                (None, Some(v)) => format!(
+                    "{} skin triangles between z = {:.1} and {:.1} mm at rest, closed by caps following {} (rest volume {:.1} cm³)",
+                    self.region_triangles,
+                    1e3 * self.volume_planes_z[0],
+                    1e3 * self.volume_planes_z[1],
+                    self.volume_cap_bodies.iter().map(|c| format!("({c})")).collect::<Vec<_>>().join(" and "),
+                    v * 1e6
+                ),
+                (None, None) => "not measurable at rest".into(),
+            },
             self.method
         );
+        let pct = |v: Option<f64>, a: &Aggregate| match v {
+            Some(v) => format!("{v:+.2}"),
+            None => format!(
+                "not measurable ({} frames: {})",
+                a.volume_unmeasurable_frames,
+                a.volume_unmeasurable.as_deref().unwrap_or("see lbs.json")
+            ),
+        };
+        let (pp, lp) = (pct(p.volume_change_peak_pct, p), pct(l.volume_change_peak_pct, l));
+        let (pf, lf) = (pct(p.volume_change_final_pct, p), pct(l.volume_change_final_pct, l));
         let mut row = |name: &str, a: String, b: String| {
             s.push_str(&format!("| {name} | {a} | {b} |\n"));
         };
-        row(
-            "peak volume change (%)",
-            format!("{:+.2}", p.volume_change_peak_pct),
-            format!("{:+.2}", l.volume_change_peak_pct),
-        );
-        row(
-            "final volume change (%)",
-            format!("{:+.2}", p.volume_change_final_pct),
-            format!("{:+.2}", l.volume_change_final_pct),
-        );
+        row("peak volume change (%)", pp, lp);
+        row("final volume change (%)", pf, lf);
         row(
             "vertices inside bones (rest → max)",
             format!("{} → {}", p.inside_bones_rest, p.inside_bones_max),
