@@ -181,7 +181,9 @@ impl NeckRegion {
             }
             sizes.push(size);
         }
-        let big = (0..sizes.len()).max_by_key(|&i| (sizes[i], usize::MAX - i)).unwrap_or(0);
+        let big = (0..sizes.len())
+            .max_by_key(|&i| (sizes[i], usize::MAX - i))
+            .unwrap_or(0);
         let region: Vec<[u32; 3]> = band
             .iter()
             .zip(&piece)
@@ -247,7 +249,8 @@ impl NeckRegion {
             return Err(RegionError::Loops(loops.len()));
         }
         let p = |v: u32| v3(&rest[v as usize]);
-        let mean = |l: &[[u32; 2]]| l.iter().map(|e| p(e[0])).sum::<Vector3<f64>>() / l.len() as f64;
+        let mean =
+            |l: &[[u32; 2]]| l.iter().map(|e| p(e[0])).sum::<Vector3<f64>>() / l.len() as f64;
         let quarter = 0.25 * (z1 - z0);
         let mut caps = Vec::new();
         loops.sort_by(|a, b| mean(a).z.total_cmp(&mean(b).z));
@@ -268,8 +271,10 @@ impl NeckRegion {
                     }
                 }
             }
-            let mut by: Vec<(Option<usize>, f64)> =
-                by.into_iter().map(|(b, w)| (b.map(|b| b as usize), w)).collect();
+            let mut by: Vec<(Option<usize>, f64)> = by
+                .into_iter()
+                .map(|(b, w)| (b.map(|b| b as usize), w))
+                .collect();
             by.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
             let sum: f64 = by.iter().map(|x| x.1).sum();
             by.iter_mut().for_each(|x| x.1 /= sum);
@@ -374,10 +379,17 @@ impl NeckRegion {
 
     /// The closed surface now: the region's triangles and the caps' fans, each as three
     /// corners, consistently oriented (outwards when the volume is positive).
-    pub fn closed_surface(&self, x: &[[f64; 3]], moves: &[Isometry3<f64>]) -> Vec<[Vector3<f64>; 3]> {
+    pub fn closed_surface(
+        &self,
+        x: &[[f64; 3]],
+        moves: &[Isometry3<f64>],
+    ) -> Vec<[Vector3<f64>; 3]> {
         let p = |i: u32| v3(&x[i as usize]);
-        let mut out: Vec<[Vector3<f64>; 3]> =
-            self.triangles.iter().map(|t| [p(t[0]), p(t[1]), p(t[2])]).collect();
+        let mut out: Vec<[Vector3<f64>; 3]> = self
+            .triangles
+            .iter()
+            .map(|t| [p(t[0]), p(t[1]), p(t[2])])
+            .collect();
         for cap in &self.caps {
             let (c, _) = self.cap_frame(cap, moves);
             out.extend(cap.edges.iter().map(|e| [p(e[1]), p(e[0]), c]));
@@ -409,7 +421,10 @@ impl NeckRegion {
             }
         }
         // about the first vertex, for precision far from the origin
-        let o = self.triangles.first().map_or(Vector3::zeros(), |t| v3(&x[t[0] as usize]));
+        let o = self
+            .triangles
+            .first()
+            .map_or(Vector3::zeros(), |t| v3(&x[t[0] as usize]));
         let six: f64 = self
             .closed_surface(x, moves)
             .iter()

@@ -214,3 +214,246 @@ fn a_huge_distorted_element_is_still_found_without_filling_the_grid() {
     assert_eq!(g.inside(&[10.0, 10.0, 10.0]), Some(0));
     assert_eq!(g.inside(&[60.0, 60.0, 60.0]), None);
 }
+
+// ---- the neck volume (NeckRegion) ----
+
+use super::measure::{NeckRegion, RegionError, Unmeasurable};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+/// A closed-off tube of skin: `n` vertices per ring of radius `r` at `z = -0.02 + 0.01 k`,
+/// `k < rings`, triangles facing outwards (the skin goes on beyond both planes).
+fn tube(n: usize, r: f64, rings: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let mut v = Vec::new();
+    for k in 0..rings {
+        for j in 0..n {
+            let a = std::f64::consts::TAU * j as f64 / n as f64;
+            v.push([r * a.cos(), r * a.sin(), -0.02 + 0.01 * k as f64]);
+        }
+    }
+    let id = |k: usize, j: usize| (k * n + j % n) as u32;
+    let mut t = Vec::new();
+    for k in 0..rings - 1 {
+        for j in 0..n {
+            t.push([id(k, j), id(k, j + 1), id(k + 1, j + 1)]);
+            t.push([id(k, j), id(k + 1, j + 1), id(k + 1, j)]);
+        }
+    }
+    (v, t)
+}
+
+/// An independent estimate of the volume a closed triangle surface encloses: points of a
+/// grid of spacing `h` counted inside by the parity of crossings along +x.
+fn grid_volume(tris: &[[Vector3<f64>; 3]], h: f64) -> f64 {
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for t in tris {
+        for p in t {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+    }
+    // offsets that no vertex or edge of the test shapes meets exactly
+    let (oy, oz) = (0.3137 * h, 0.4711 * h);
+    let mut count = 0usize;
+    let mut y = lo.y + oy;
+    while y < hi.y {
+        let mut z = lo.z + oz;
+        while z < hi.z {
+            let mut xs: Vec<f64> = Vec::new();
+            for [a, b, c] in tris {
+                // the line {(x, y, z)} against the triangle's yz projection
+                let d = (b.y - a.y) * (c.z - a.z) - (c.y - a.y) * (b.z - a.z);
+                if d.abs() < 1e-18 {
+                    continue;
+                }
+                let u = ((y - a.y) * (c.z - a.z) - (c.y - a.y) * (z - a.z)) / d;
+                let v = ((b.y - a.y) * (z - a.z) - (y - a.y) * (b.z - a.z)) / d;
+                if u >= 0.0 && v >= 0.0 && u + v <= 1.0 {
+                    xs.push(a.x + u * (b.x - a.x) + v * (c.x - a.x));
+                }
+            }
+            xs.sort_by(f64::total_cmp);
+            let mut x = lo.x + 0.5 * h;
+            while x < hi.x {
+                if xs.iter().filter(|&&s| s < x).count() % 2 == 1 {
+                    count += 1;
+                }
+                x += h;
+            }
+            z += h;
+        }
+        y += h;
+    }
+    count as f64 * h * h * h
+}
+
+/// Lower rings follow body 0, upper ones body 1.
+fn two_body_follow(v: &[[f64; 3]]) -> Vec<Vec<(u32, f64)>> {
+    v.iter()
+        .map(|p| vec![(if p[2] < 0.07 { 0 } else { 1 }, 1.0)])
+        .collect()
+}
+
+#[test]
+fn neck_volume_of_a_closed_cylinder_region_under_a_known_linear_map() {
+    let (n, r) = (48, 0.06);
+    let (v, t) = tube(n, r, 19);
+    let follow = two_body_follow(&v);
+    let region = NeckRegion::new(&v, &t, [-0.001, 0.141], &follow).unwrap();
+    // rings at z = 0 … 0.14: 14 bands of 2n triangles, two planar loops
+    assert_eq!(region.triangle_count(), 14 * 2 * n);
+    assert_eq!(region.dropped_triangles(), 0);
+    let still = [Isometry3::identity(); 2];
+    let exact = 0.5 * n as f64 * r * r * (std::f64::consts::TAU / n as f64).sin() * 0.14;
+    let v0 = region.volume(&v, &still).unwrap();
+    assert!((v0 - exact).abs() < 1e-12 * exact, "{v0} against {exact}");
+    // x → Q (diag(a, b, 1) x): volume × a b; the planes and the caps' apexes (on the axis)
+    // stay, the rigid Q moves both bodies
+    let (a, b) = (1.25, 0.8 * 0.9);
+    let q = Isometry3::from_parts(
+        Translation3::new(0.3, -0.1, 1.2),
+        UnitQuaternion::from_euler_angles(0.4, -0.2, 1.1),
+    );
+    let x: Vec<[f64; 3]> = v
+        .iter()
+        .map(|p| {
+            let s = q * Point3::new(a * p[0], b * p[1], p[2]);
+            [s.x, s.y, s.z]
+        })
+        .collect();
+    let v1 = region.volume(&x, &[q, q]).unwrap();
+    assert!(
+        (v1 / v0 - a * b).abs() < 1e-9,
+        "{} against {}",
+        v1 / v0,
+        a * b
+    );
+    // and the independent count agrees with the divergence theorem
+    let est = grid_volume(&region.closed_surface(&x, &[q, q]), 0.0015);
+    assert!((est / v1 - 1.0).abs() < 0.01, "grid {est} against {v1}");
+}
+
+/// The jaw-opening failure: a neck tube whose upper front skin (the chin) is carried by a
+/// mandible hinged behind it, opened 20°; the physics simulates only the patch under the
+/// jaw (what the jaw-open scene bake keeps simulated).
+#[test]
+fn jaw_opening_breaks_the_old_capped_patch_but_not_the_neck_region() {
+    let (v, t) = tube(48, 0.06, 19);
+    // mandible weight: front skin (y < 0) from z = 0.08 up, full at 0.12
+    let w_jaw = |p: &[f64; 3]| {
+        if p[1] >= -0.01 {
+            return 0.0;
+        }
+        ((p[2] - 0.08) / 0.04).clamp(0.0, 1.0) * ((-p[1] - 0.01) / 0.03).clamp(0.0, 1.0)
+    };
+    let follow: Vec<Vec<(u32, f64)>> = v
+        .iter()
+        .map(|p| {
+            let w = w_jaw(p);
+            if w > 0.0 {
+                vec![(1, w), (0, 1.0 - w)]
+            } else {
+                vec![(0, 1.0)]
+            }
+        })
+        .collect();
+    // hinge about x through (0, 0.03, 0.15), opening: the chin goes down and back
+    let hinge = Point3::new(0.0, 0.03, 0.15);
+    let open = Isometry3::from_parts(Translation3::from(hinge.coords), UnitQuaternion::identity())
+        * Isometry3::rotation(Vector3::x() * 20f64.to_radians())
+        * Isometry3::from_parts(
+            Translation3::from(-hinge.coords),
+            UnitQuaternion::identity(),
+        );
+    let moves = [Isometry3::identity(), open];
+    // blended (LBS-like) skin
+    let x: Vec<[f64; 3]> = v
+        .iter()
+        .zip(&follow)
+        .map(|(p, f)| {
+            let p = Point3::new(p[0], p[1], p[2]);
+            let s = f.iter().fold(Vector3::zeros(), |acc, &(b, w)| {
+                acc + w * (moves[b as usize] * p).coords
+            });
+            [s.x, s.y, s.z]
+        })
+        .collect();
+    // the old measure: the simulated patch under the jaw, capped over its one rim
+    let patch = |i: u32| {
+        let p = v[i as usize];
+        p[1] < -0.02 && p[2] > 0.075 && p[2] < 0.135
+    };
+    let old = RegionVolume::new(&t, patch);
+    assert_eq!(old.loop_count(), 1, "an open patch, not a tube");
+    let (o0, o1) = (old.volume(&v), old.volume(&x));
+    let old_change = (o1 - o0) / o0;
+    assert!(
+        o0 < 0.05 * 0.5 * 48.0 * 0.0036 * 0.14 && old_change.abs() > 0.5,
+        "the old measure's patch volume {o0} m³, change {old_change}"
+    );
+    // the new one: the tube between the planes, caps following their rims' bodies
+    let region = NeckRegion::new(&v, &t, [-0.001, 0.141], &follow).unwrap();
+    let v0 = region.volume(&v, &[Isometry3::identity(); 2]).unwrap();
+    let v1 = region.volume(&x, &moves).unwrap();
+    let change = (v1 - v0) / v0;
+    assert!(change > -0.3 && change < 0.1, "{change}");
+    let est = grid_volume(&region.closed_surface(&x, &moves), 0.0015);
+    assert!((est / v1 - 1.0).abs() < 0.01, "grid {est} against {v1}");
+    eprintln!(
+        "old {:+.1} %, new {:+.2} %",
+        100.0 * old_change,
+        100.0 * change
+    );
+}
+
+#[test]
+fn a_region_that_cannot_be_closed_is_refused_with_its_reason() {
+    let (v, t) = tube(24, 0.06, 19);
+    let follow = two_body_follow(&v);
+    let still = [Isometry3::identity(); 2];
+    // a hole in the skin between the planes: three loops
+    let holed: Vec<[u32; 3]> = t.iter().copied().filter(|x| x[0] != 24 * 8 + 3).collect();
+    assert_eq!(
+        NeckRegion::new(&v, &holed, [-0.001, 0.141], &follow).unwrap_err(),
+        RegionError::Loops(3)
+    );
+    assert!(matches!(
+        NeckRegion::new(&v, &t, [0.1, 0.05], &follow),
+        Err(RegionError::Planes(..))
+    ));
+    assert!(matches!(
+        NeckRegion::new(&v, &t, [1.0, 2.0], &follow),
+        Err(RegionError::Empty(..))
+    ));
+    assert!(matches!(
+        NeckRegion::new(&v, &[[0, 1, 9999]], [-0.001, 0.141], &follow),
+        Err(RegionError::Index(0, _))
+    ));
+    // inward-facing skin
+    let inward: Vec<[u32; 3]> = t.iter().map(|x| [x[0], x[2], x[1]]).collect();
+    assert!(matches!(
+        NeckRegion::new(&v, &inward, [-0.001, 0.141], &follow),
+        Err(RegionError::Rest(_))
+    ));
+    let region = NeckRegion::new(&v, &t, [-0.001, 0.141], &follow).unwrap();
+    // the upper rim mirrored through its plane's axis: the loop turns the other way round
+    let mut x = v.clone();
+    for p in x.iter_mut().filter(|p| p[2] > 0.135) {
+        p[1] = -p[1];
+    }
+    let e = region.volume(&x, &still).unwrap_err();
+    assert!(
+        matches!(e, Unmeasurable::CapFolds { name: "upper", .. }),
+        "{e}"
+    );
+    // not finite
+    let mut x = v.clone();
+    x[24 * 5][0] = f64::NAN;
+    assert_eq!(
+        region.volume(&x, &still).unwrap_err(),
+        Unmeasurable::NonFinite(24 * 5)
+    );
+    // squashed flat: nothing enclosed
+    let flat: Vec<[f64; 3]> = v.iter().map(|p| [p[0], 0.0, p[2]]).collect();
+    assert!(region.volume(&flat, &still).is_err());
+}

@@ -148,7 +148,9 @@ fn volume_planes(model: &Model) -> [f64; 2] {
         .zip(&model.skin.bindings)
         .filter(|(_, b)| b.kind != BindingKind::Static)
         .map(|(v, _)| v[2]);
-    let (lo, hi) = z.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| (a.min(z), b.max(z)));
+    let (lo, hi) = z.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+        (a.min(z), b.max(z))
+    });
     [lo, hi]
 }
 
@@ -345,7 +347,10 @@ impl Comparison {
         let first = sides.first();
         Aggregate {
             volume_change_peak_pct: peak.map(|p| 100.0 * p),
-            volume_change_final_pct: sides.last().and_then(|s| s.volume_change).map(|c| 100.0 * c),
+            volume_change_final_pct: sides
+                .last()
+                .and_then(|s| s.volume_change)
+                .map(|c| 100.0 * c),
             volume_unmeasurable_frames: sides.iter().filter(|s| s.volume_change.is_none()).count(),
             volume_unmeasurable: sides.iter().find_map(|s| s.volume_unmeasurable.clone()),
             inside_bones_rest: first.map_or(0, |s| s.inside_bones),
@@ -426,7 +431,11 @@ impl Report {
                     self.region_triangles,
                     1e3 * self.volume_planes_z[0],
                     1e3 * self.volume_planes_z[1],
-                    self.volume_cap_bodies.iter().map(|c| format!("({c})")).collect::<Vec<_>>().join(" and "),
+                    self.volume_cap_bodies
+                        .iter()
+                        .map(|c| format!("({c})"))
+                        .collect::<Vec<_>>()
+                        .join(" and "),
                     v * 1e6
                 ),
                 (None, None) => "not measurable at rest".into(),
@@ -441,8 +450,14 @@ impl Report {
                 a.volume_unmeasurable.as_deref().unwrap_or("see lbs.json")
             ),
         };
-        let (pp, lp) = (pct(p.volume_change_peak_pct, p), pct(l.volume_change_peak_pct, l));
-        let (pf, lf) = (pct(p.volume_change_final_pct, p), pct(l.volume_change_final_pct, l));
+        let (pp, lp) = (
+            pct(p.volume_change_peak_pct, p),
+            pct(l.volume_change_peak_pct, l),
+        );
+        let (pf, lf) = (
+            pct(p.volume_change_final_pct, p),
+            pct(l.volume_change_final_pct, l),
+        );
         let mut row = |name: &str, a: String, b: String| {
             s.push_str(&format!("| {name} | {a} | {b} |\n"));
         };
