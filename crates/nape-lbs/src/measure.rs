@@ -198,7 +198,7 @@ impl NeckRegion {
                 directed.entry(key(a, b)).or_default().push([a, b]);
             }
         }
-        let mut sorted: Vec<(&(u32, u32), &Vec<[u32; 2]>)> = directed.iter().collect();
+        let mut sorted: Vec<_> = directed.iter().collect();
         sorted.sort_unstable_by_key(|(k, _)| **k);
         let mut next: HashMap<u32, u32> = HashMap::new();
         let mut has_in: HashMap<u32, u32> = HashMap::new();

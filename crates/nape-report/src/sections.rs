@@ -506,8 +506,9 @@ fn simulations(b: &mut Builder, scenes: &[SceneRun]) {
     );
     b.doc.heading(2, "Physics against linear blend skinning");
     b.doc.paragraph(
-        "From lbs.json, over the simulated skin region (docs/simulation.md, \"The LBS \
-         baseline\"): volume change of the region closed by caps, skin vertices inside bones \
+        "From lbs.json (docs/simulation.md, \"The LBS baseline\"): volume change of the \
+         neck (the skin between the region's two planes, closed by caps that follow their \
+         bodies; – when not measurable), and over the simulated skin: vertices inside bones \
          and muscles, the change of the skin-to-muscle distance of FE-bound vertices from rest, \
          and how far the two skins are apart. Physics / LBS in each cell.",
     );

@@ -2,7 +2,7 @@
 //! drive an LBS skin (nape-lbs), and at every VTU frame both skins are measured on the
 //! simulated skin region (the vertices the physics simulates):
 //! - the volume of the neck (nape-lbs `NeckRegion`): the skin triangles between the two
-//!   planes of the scene's region of interest (`scene.roi_z`, at rest), closed by a cap over
+//!   planes of the region of interest the model was baked for (`scene.roi_z`, at rest), closed by a cap over
 //!   each of its two boundary loops that follows its body, relative to rest; `null` with the
 //!   reason when it cannot be closed (never a wrong number);
 //! - vertices inside a bone (posed surfaces) and inside an FE muscle element (the physics'
@@ -136,8 +136,12 @@ pub struct Comparison {
     frames: Vec<Frame>,
 }
 
-/// The volume's planes: the scene's region of interest, or the z range of the simulated skin.
-fn volume_planes(model: &Model) -> [f64; 2] {
+/// The volume's planes: `planes` if given, else the scene's region of interest, else the z
+/// range of the simulated skin.
+fn volume_planes(model: &Model, planes: Option<[f64; 2]>) -> [f64; 2] {
+    if let Some(p) = planes {
+        return p;
+    }
     if let Some(s) = &model.scene {
         return s.roi_z;
     }
@@ -187,8 +191,9 @@ fn fe_anchor_rest(model: &Model, anchor: usize) -> Option<[f64; 3]> {
 }
 
 impl Comparison {
-    /// Weights and rest measures of `model`.
-    pub fn new(model: &Model) -> Result<Comparison, nape_lbs::LbsError> {
+    /// Weights and rest measures of `model`; the neck volume between the planes `z = planes`
+    /// (world, rest; `None`: the model's scene's region of interest).
+    pub fn new(model: &Model, planes: Option<[f64; 2]>) -> Result<Comparison, nape_lbs::LbsError> {
         let weights = Weights::compute(model, LbsOptions::default())?;
         let sim: Vec<bool> = model
             .skin
@@ -197,7 +202,7 @@ impl Comparison {
             .map(|b| b.kind != BindingKind::Static)
             .collect();
         let simulated: Vec<usize> = (0..sim.len()).filter(|&v| sim[v]).collect();
-        let planes = volume_planes(model);
+        let planes = volume_planes(model, planes);
         let region = NeckRegion::new(
             &model.skin.vertices,
             &model.skin.triangles,

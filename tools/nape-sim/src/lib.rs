@@ -562,6 +562,10 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
     }
     let mut model = nape_format::read_file(&opts.model)
         .map_err(|e| SimError::Input(format!("{}: {e}", opts.model.display())))?;
+    // The neck volume's planes: the region the model was baked for (a scene bake's
+    // `roi_z` is the full model's neck region), not that of a scene compiled against a
+    // pruned model (whose simulated skin may be only a patch).
+    let baked_roi = model.scene.as_ref().map(|s| s.roi_z);
     let scene_note = scene::resolve(&mut model, opts.scene.as_deref())?;
     let Some(scene) = model.scene.clone() else {
         return Err(SimError::Input(format!(
@@ -585,7 +589,7 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
     })?;
     let lbs =
         if opts.lbs {
-            Some(compare::Comparison::new(&model).map_err(|e| {
+            Some(compare::Comparison::new(&model, baked_roi).map_err(|e| {
                 SimError::Input(format!("{}: LBS weights: {e}", opts.model.display()))
             })?)
         } else {
