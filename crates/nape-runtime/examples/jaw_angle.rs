@@ -1,5 +1,5 @@
 //! The mandible's angle at the TMJ over a baked scene (the rig's passive-support measurement,
-//! docs/rig.md "Jaw closers and laryngeal support"): `cargo run --release -p nape-runtime
+//! docs/rig.md "Tried, not adopted: passive support"): `cargo run --release -p nape-runtime
 //! --example jaw_angle -- FILE [dt]`. Steps the whole scene with the default options and
 //! prints the TMJ angle's range (positive opens) and the time of its largest opening.
 
