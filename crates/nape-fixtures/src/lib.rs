@@ -5,8 +5,13 @@
 //! MakeHuman skin) call [`anatomy_dir`] or the [`require_anatomy!`] macro. The directory is
 //! `$NAPE_ANATOMY` if set, else `../shared/anatomy` beside the workspace root. When it is
 //! missing, the test fails under CI (`CI=true`) and prints a clear skip line elsewhere.
+//!
+//! [`lattice`] is the structured hexahedral lattice that test and benchmark meshes are built
+//! on (node numbering, VTK hex corners, wedge and Kuhn tet splits).
 
 use std::path::{Path, PathBuf};
+
+pub mod lattice;
 
 /// The workspace root (the directory holding the top-level `Cargo.toml`).
 pub fn workspace_root() -> PathBuf {

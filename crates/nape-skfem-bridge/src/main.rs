@@ -19,6 +19,7 @@
 use std::process::ExitCode;
 
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
+use nape_fixtures::lattice::{hex_corners, hex_to_tets, lattice_hexes, lattice_nodes};
 use nape_runtime::fem::{Element, ElementKind, Material};
 use serde_json::json;
 
@@ -44,49 +45,22 @@ fn next(state: &mut u64) -> f64 {
 /// The jittered box mesh: points and cells (VTK order).
 fn mesh(kind: ElementKind) -> (Vec<Point3<f64>>, Vec<Vec<usize>>) {
     let n = CELLS;
-    let id = |i: usize, j: usize, k: usize| (k * (n[1] + 1) + j) * (n[0] + 1) + i;
     let mut state = 5;
-    let mut nodes = Vec::new();
-    for k in 0..=n[2] {
-        for j in 0..=n[1] {
-            for i in 0..=n[0] {
-                let mut p = Point3::new(i as f64 * H, j as f64 * H, k as f64 * H);
-                let r = Vector3::new(next(&mut state), next(&mut state), next(&mut state));
-                if i > 0 && i < n[0] && j > 0 && j < n[1] && k > 0 && k < n[2] {
-                    p += r * (0.2 * H);
-                }
-                nodes.push(p);
+    let nodes: Vec<Point3<f64>> = lattice_nodes(n)
+        .map(|[i, j, k]| {
+            let mut p = Point3::new(i as f64 * H, j as f64 * H, k as f64 * H);
+            let r = Vector3::new(next(&mut state), next(&mut state), next(&mut state));
+            if i > 0 && i < n[0] && j > 0 && j < n[1] && k > 0 && k < n[2] {
+                p += r * (0.2 * H);
             }
-        }
-    }
+            p
+        })
+        .collect();
     let mut cells = Vec::new();
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let hex = [
-                    id(i, j, k),
-                    id(i + 1, j, k),
-                    id(i + 1, j + 1, k),
-                    id(i, j + 1, k),
-                    id(i, j, k + 1),
-                    id(i + 1, j, k + 1),
-                    id(i + 1, j + 1, k + 1),
-                    id(i, j + 1, k + 1),
-                ];
-                match kind {
-                    ElementKind::Tet4 => {
-                        for [a, b] in [[1, 2], [2, 3], [3, 7], [7, 4], [4, 5], [5, 1]] {
-                            let mut t = vec![hex[0], hex[a], hex[b], hex[6]];
-                            let p: Vec<_> = t.iter().map(|&v| nodes[v]).collect();
-                            if (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0])) < 0.0 {
-                                t.swap(1, 2);
-                            }
-                            cells.push(t);
-                        }
-                    }
-                    _ => cells.push(hex.to_vec()),
-                }
-            }
+    for (_, hex) in lattice_hexes(n) {
+        match kind {
+            ElementKind::Tet4 => cells.extend(hex_to_tets(&hex, &nodes)),
+            _ => cells.push(hex.to_vec()),
         }
     }
     (nodes, cells)
@@ -152,16 +126,7 @@ fn cook(n: usize) -> Result<(f64, f64), String> {
     let mut cells = Vec::new();
     for j in 0..n {
         for i in 0..n {
-            cells.push(vec![
-                id(i, j, 0),
-                id(i + 1, j, 0),
-                id(i + 1, j + 1, 0),
-                id(i, j + 1, 0),
-                id(i, j, 1),
-                id(i + 1, j, 1),
-                id(i + 1, j + 1, 1),
-                id(i, j + 1, 1),
-            ]);
+            cells.push(hex_corners(id, i, j, 0).to_vec());
         }
     }
     let material = Material {

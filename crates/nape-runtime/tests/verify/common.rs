@@ -1,7 +1,8 @@
-//! Test support: structured box meshes of each element kind, global assembly into dense
+//! Test support: structured box meshes of each element kind (on `nape_fixtures::lattice`), global assembly into dense
 //! nalgebra matrices, reference elements and random rotations.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Point3, Rotation3, Unit, Vector3};
+use nape_fixtures::lattice::{hex_to_tets, hex_to_wedges, lattice_hexes, lattice_nodes};
 use nape_runtime::fem::{Element, ElementEval, ElementKind, Material, Tangent};
 
 pub const MUSCLE: Material = Material {
@@ -57,10 +58,6 @@ pub fn local_faces(kind: ElementKind) -> &'static [&'static [usize]] {
     }
 }
 
-fn signed_volume(p: &[Point3<f64>]) -> f64 {
-    (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0]))
-}
-
 /// A box `[0, size]` split into `n` hexahedra per axis, each one a hex, two wedges or six
 /// tets (Kuhn's conforming split around the diagonal 0-6); interior nodes moved by up to
 /// `jitter` times the smallest cell size (boundary nodes stay on the box).
@@ -70,64 +67,25 @@ pub fn box_mesh(kind: ElementKind, n: [usize; 3], size: [f64; 3], jitter: f64) -
         size[1] / n[1] as f64,
         size[2] / n[2] as f64,
     ];
-    let id = |i: usize, j: usize, k: usize| (k * (n[1] + 1) + j) * (n[0] + 1) + i;
     let mut rng = Rng(7);
     let hmin = h.iter().copied().fold(f64::INFINITY, f64::min);
-    let mut nodes = Vec::new();
-    for k in 0..=n[2] {
-        for j in 0..=n[1] {
-            for i in 0..=n[0] {
-                let mut p = Point3::new(i as f64 * h[0], j as f64 * h[1], k as f64 * h[2]);
-                let interior = i > 0 && i < n[0] && j > 0 && j < n[1] && k > 0 && k < n[2];
-                let r = rng.vector();
-                if interior {
-                    p += r * (jitter * hmin);
-                }
-                nodes.push(p);
+    let nodes: Vec<Point3<f64>> = lattice_nodes(n)
+        .map(|[i, j, k]| {
+            let mut p = Point3::new(i as f64 * h[0], j as f64 * h[1], k as f64 * h[2]);
+            let interior = i > 0 && i < n[0] && j > 0 && j < n[1] && k > 0 && k < n[2];
+            let r = rng.vector();
+            if interior {
+                p += r * (jitter * hmin);
             }
-        }
-    }
+            p
+        })
+        .collect();
     let mut cells = Vec::new();
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let hex = [
-                    id(i, j, k),
-                    id(i + 1, j, k),
-                    id(i + 1, j + 1, k),
-                    id(i, j + 1, k),
-                    id(i, j, k + 1),
-                    id(i + 1, j, k + 1),
-                    id(i + 1, j + 1, k + 1),
-                    id(i, j + 1, k + 1),
-                ];
-                match kind {
-                    ElementKind::Hex8 => cells.push(hex.to_vec()),
-                    // VTK wedges: triangle 0-1-2 wound with its normal away from 3-4-5.
-                    ElementKind::Wedge6 => {
-                        for [a, b, c] in [[0, 2, 1], [0, 3, 2]] {
-                            cells.push(vec![
-                                hex[a],
-                                hex[b],
-                                hex[c],
-                                hex[a + 4],
-                                hex[b + 4],
-                                hex[c + 4],
-                            ]);
-                        }
-                    }
-                    ElementKind::Tet4 => {
-                        for [a, b] in [[1, 2], [2, 3], [3, 7], [7, 4], [4, 5], [5, 1]] {
-                            let mut t = vec![hex[0], hex[a], hex[b], hex[6]];
-                            let p: Vec<_> = t.iter().map(|&v| nodes[v]).collect();
-                            if signed_volume(&p) < 0.0 {
-                                t.swap(1, 2);
-                            }
-                            cells.push(t);
-                        }
-                    }
-                }
-            }
+    for (_, hex) in lattice_hexes(n) {
+        match kind {
+            ElementKind::Hex8 => cells.push(hex.to_vec()),
+            ElementKind::Wedge6 => cells.extend(hex_to_wedges(&hex)),
+            ElementKind::Tet4 => cells.extend(hex_to_tets(&hex, &nodes)),
         }
     }
     Mesh { kind, nodes, cells }

@@ -29,7 +29,8 @@ use nape_format::{Anchor, Model, SpringKind};
 use nape_runtime::fem::{ElementKind, Material};
 use nape_runtime::{Integrator, Options, World};
 
-use crate::statics::{MixedMesh, hex_corners, hex_to_tets};
+use crate::statics::MixedMesh;
+use nape_fixtures::lattice::{hex_corners, hex_to_tets};
 
 const E: f64 = 1.0;
 const NU: f64 = 1.0 / 3.0;

@@ -19,7 +19,8 @@ use nape_runtime::fem::{ElementKind, Material};
 use nape_runtime::{Integrator, Options, World};
 
 use crate::common::{MUSCLE, Rng, rotation};
-use crate::statics::{MixedMesh, hex_corners, hex_to_tets, hex_to_wedges};
+use crate::statics::MixedMesh;
+use nape_fixtures::lattice::{hex_to_tets, hex_to_wedges, lattice_hexes, lattice_nodes};
 
 const H: f64 = 0.01;
 const K_SPRING: f64 = 2.0e3;
@@ -30,33 +31,22 @@ const K_SPRING: f64 = 2.0e3;
 /// whether it is interior; interior nodes are moved by up to 0.25 h.
 fn mixed_patch() -> (MixedMesh, Vec<bool>) {
     let n = [5usize, 4, 4];
-    let id = |i: usize, j: usize, k: usize| (k * (n[1] + 1) + j) * (n[0] + 1) + i;
-    let mut nodes = Vec::new();
-    for k in 0..=n[2] {
-        for j in 0..=n[1] {
-            for i in 0..=n[0] {
-                nodes.push(Point3::new(i as f64 * H, j as f64 * H, k as f64 * H));
-            }
-        }
-    }
+    let nodes: Vec<_> = lattice_nodes(n)
+        .map(|[i, j, k]| Point3::new(i as f64 * H, j as f64 * H, k as f64 * H))
+        .collect();
     let mut cells = Vec::new();
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let hex = hex_corners(id, i, j, k);
-                match (i < 2, k < 3) {
-                    (true, true) => cells.push((ElementKind::Hex8, hex.to_vec())),
-                    (true, false) => {}
-                    (false, true) => {
-                        for w in hex_to_wedges(&hex) {
-                            cells.push((ElementKind::Wedge6, w));
-                        }
-                    }
-                    (false, false) => {
-                        for t in hex_to_tets(&hex, &nodes) {
-                            cells.push((ElementKind::Tet4, t));
-                        }
-                    }
+    for ([i, _, k], hex) in lattice_hexes(n) {
+        match (i < 2, k < 3) {
+            (true, true) => cells.push((ElementKind::Hex8, hex.to_vec())),
+            (true, false) => {}
+            (false, true) => {
+                for w in hex_to_wedges(&hex) {
+                    cells.push((ElementKind::Wedge6, w));
+                }
+            }
+            (false, false) => {
+                for t in hex_to_tets(&hex, &nodes) {
+                    cells.push((ElementKind::Tet4, t));
                 }
             }
         }

@@ -15,49 +15,6 @@ pub struct MixedMesh {
     pub cells: Vec<(ElementKind, Vec<usize>)>,
 }
 
-/// The 8 corners of lattice cell `(i, j, k)` in VTK hex order, given a node numbering.
-pub fn hex_corners(
-    id: impl Fn(usize, usize, usize) -> usize,
-    i: usize,
-    j: usize,
-    k: usize,
-) -> [usize; 8] {
-    [
-        id(i, j, k),
-        id(i + 1, j, k),
-        id(i + 1, j + 1, k),
-        id(i, j + 1, k),
-        id(i, j, k + 1),
-        id(i + 1, j, k + 1),
-        id(i + 1, j + 1, k + 1),
-        id(i, j + 1, k + 1),
-    ]
-}
-
-/// The two VTK wedges of a hex cell, split by the plane through its edges 0-4 and 2-6 (their
-/// triangles lie on the hex's bottom and top faces, split along the diagonals 0-2 and 4-6).
-pub fn hex_to_wedges(hex: &[usize; 8]) -> [Vec<usize>; 2] {
-    [[0, 2, 1], [0, 3, 2]]
-        .map(|[a, b, c]| vec![hex[a], hex[b], hex[c], hex[a + 4], hex[b + 4], hex[c + 4]])
-}
-
-/// Kuhn's six tets of a hex cell around its diagonal 0-6 (conforming between translated
-/// cells; the bottom and top faces split along 0-2 and 4-6, as [`hex_to_wedges`]), each
-/// oriented positive for the positions `nodes`.
-pub fn hex_to_tets(hex: &[usize; 8], nodes: &[Point3<f64>]) -> Vec<Vec<usize>> {
-    [[1, 2], [2, 3], [3, 7], [7, 4], [4, 5], [5, 1]]
-        .iter()
-        .map(|&[a, b]| {
-            let mut t = vec![hex[0], hex[a], hex[b], hex[6]];
-            let p: Vec<_> = t.iter().map(|&v| nodes[v]).collect();
-            if (p[1] - p[0]).cross(&(p[2] - p[0])).dot(&(p[3] - p[0])) < 0.0 {
-                t.swap(1, 2);
-            }
-            t
-        })
-        .collect()
-}
-
 /// A boundary face: its nodes, outward unit normal and area (planar faces assumed).
 pub struct Face {
     pub nodes: Vec<usize>,

@@ -2,6 +2,7 @@
 //! default), its nodes at y = 0 held by stiff zero-length springs to the world, under gravity
 //! along −z; ms per step for each integrator, solver and Newton setting.
 
+use nape_fixtures::lattice::{lattice_hexes, lattice_index, lattice_nodes};
 use nape_format::{Anchor, ElementKind, FeBody, Model, Scene, SpringKind};
 use nape_runtime::{Options, World};
 
@@ -37,36 +38,18 @@ pub struct BeamRow {
 pub fn model(beam: &Cantilever) -> (Model, Vec<usize>) {
     let [nx, ny, nz] = beam.nodes;
     let h = beam.cell;
-    let id = |i: usize, j: usize, k: usize| (k * ny + j) * nx + i;
-    let mut nodes = Vec::with_capacity(nx * ny * nz);
-    for k in 0..nz {
-        for j in 0..ny {
-            for i in 0..nx {
-                nodes.push([i as f64 * h, j as f64 * h, k as f64 * h]);
-            }
-        }
-    }
+    let lattice = [nx - 1, ny - 1, nz - 1];
+    let id = lattice_index(lattice);
+    let nodes: Vec<[f64; 3]> = lattice_nodes(lattice)
+        .map(|[i, j, k]| [i as f64 * h, j as f64 * h, k as f64 * h])
+        .collect();
     let mut connectivity = Vec::new();
     let mut masses = vec![0.0; nodes.len()];
     let volume = h * h * h;
-    for k in 0..nz - 1 {
-        for j in 0..ny - 1 {
-            for i in 0..nx - 1 {
-                let hex = [
-                    id(i, j, k),
-                    id(i + 1, j, k),
-                    id(i + 1, j + 1, k),
-                    id(i, j + 1, k),
-                    id(i, j, k + 1),
-                    id(i + 1, j, k + 1),
-                    id(i + 1, j + 1, k + 1),
-                    id(i, j + 1, k + 1),
-                ];
-                for n in hex {
-                    masses[n] += beam.material.density * volume / 8.0;
-                    connectivity.push(n as u32);
-                }
-            }
+    for (_, hex) in lattice_hexes(lattice) {
+        for n in hex {
+            masses[n] += beam.material.density * volume / 8.0;
+            connectivity.push(n as u32);
         }
     }
     let cells = (nx - 1) * (ny - 1) * (nz - 1);
