@@ -104,14 +104,20 @@ pub struct BakeParams {
     pub surface_error: f64,
 }
 
-/// A material in reports, named fields in SI units.
-#[derive(serde::Serialize)]
-struct MaterialRecord {
-    youngs_modulus_pa: f64,
-    poisson_ratio: f64,
-    density_kg_per_m3: f64,
-    rayleigh_alpha_per_s: f64,
-    rayleigh_beta_s: f64,
+/// A material in the bake report (`params.muscle`, `params.muscles`), named fields in SI
+/// units: what the bake writes and what readers of the report (nape-study's peers) read back.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, Deserialize)]
+pub struct MaterialRecord {
+    /// Young's modulus E, Pa.
+    pub youngs_modulus_pa: f64,
+    /// Poisson's ratio ν.
+    pub poisson_ratio: f64,
+    /// Density, kg/m³.
+    pub density_kg_per_m3: f64,
+    /// Rayleigh mass-proportional damping α, 1/s.
+    pub rayleigh_alpha_per_s: f64,
+    /// Rayleigh stiffness-proportional damping β, s.
+    pub rayleigh_beta_s: f64,
 }
 
 impl From<&nape_format::Material> for MaterialRecord {
@@ -122,6 +128,18 @@ impl From<&nape_format::Material> for MaterialRecord {
             density_kg_per_m3: m.density,
             rayleigh_alpha_per_s: m.rayleigh_alpha,
             rayleigh_beta_s: m.rayleigh_beta,
+        }
+    }
+}
+
+impl From<MaterialRecord> for nape_format::Material {
+    fn from(m: MaterialRecord) -> Self {
+        nape_format::Material {
+            youngs_modulus: m.youngs_modulus_pa,
+            poisson_ratio: m.poisson_ratio,
+            density: m.density_kg_per_m3,
+            rayleigh_alpha: m.rayleigh_alpha_per_s,
+            rayleigh_beta: m.rayleigh_beta_s,
         }
     }
 }
@@ -312,6 +330,23 @@ mod tests {
 
     fn section(text: &str) -> BakeSection {
         toml::from_str(text).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn a_reported_material_reads_back_as_the_material() {
+        let mut params = BakeParams::defaults();
+        let mut soft = DEFAULT_MUSCLE;
+        soft.youngs_modulus = 20e3;
+        soft.rayleigh_alpha = 0.5;
+        params.muscles.insert("sternohyoid".into(), soft);
+        let json = serde_json::to_value(&params).unwrap();
+        let read = |v: &serde_json::Value| -> nape_format::Material {
+            serde_json::from_value::<MaterialRecord>(v.clone())
+                .unwrap()
+                .into()
+        };
+        assert_eq!(read(&json["muscle"]), DEFAULT_MUSCLE);
+        assert_eq!(read(&json["muscles"]["sternohyoid"]), soft);
     }
 
     #[test]

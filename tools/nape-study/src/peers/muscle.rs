@@ -5,6 +5,7 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use nape_bake::params::MaterialRecord;
 use nape_format::{
     Anchor, Body, ElementKind, FeBody, Joint, JointKind, JointTrack, Material, Model, Motion, Pose,
     Scene, SpringKind,
@@ -83,15 +84,6 @@ struct BakeParamsRecord {
     muscles: std::collections::BTreeMap<String, MaterialRecord>,
 }
 
-#[derive(Deserialize, Clone, Copy)]
-struct MaterialRecord {
-    youngs_modulus_pa: f64,
-    poisson_ratio: f64,
-    density_kg_per_m3: f64,
-    rayleigh_alpha_per_s: f64,
-    rayleigh_beta_s: f64,
-}
-
 fn read(path: &Path) -> Result<Vec<u8>, StudyError> {
     std::fs::read(path).map_err(|e| StudyError::Output {
         path: path.to_path_buf(),
@@ -160,11 +152,8 @@ impl PeerScene {
             .copied()
             .unwrap_or(report.params.muscle);
         let material = Material {
-            youngs_modulus: m.youngs_modulus_pa,
-            poisson_ratio: m.poisson_ratio,
-            density: m.density_kg_per_m3,
             rayleigh_alpha: 0.0,
-            rayleigh_beta: m.rayleigh_beta_s,
+            ..m.into()
         };
         let mut masses = vec![0.0; nodes.len()];
         for (i, t) in tets.iter().enumerate() {
