@@ -216,6 +216,20 @@ fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) ->
     ReportError::Plot(e.to_string())
 }
 
+/// The plots' legend: the labelled series in a pale box at the upper right.
+fn draw_legend<'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
+) -> Result<(), ReportError> {
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(plot_error)
+}
+
 /// One energy sample: time, kinetic, potential, total (J).
 pub type EnergySample = [f64; 4];
 
@@ -299,14 +313,7 @@ pub fn energy_plot(
                 .label("simulation failed")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_error)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(plot_error)?;
     }
     Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
@@ -429,14 +436,7 @@ pub fn error_plot(
             .map_err(plot_error)?
             .label("default setting")
             .legend(|(x, y)| Circle::new((x, y), 6, BLACK.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_error)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(plot_error)?;
     }
     Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
