@@ -143,39 +143,32 @@ fn bad_input_names_the_file_and_writes_nothing() {
     assert!(err.contains("missing.nape"), "{err}");
     assert!(!out.join("bench.json").exists() && !out.join("bench.md").exists());
 
-    // A reference of another model (wrong size) is refused, naming it.
+    // A reference the run cannot use is refused before anything is written, naming it.
     let (small, _) = models(dir.path());
+    let refused = |reference: &Path, named: &str| {
+        let run = bench(&[
+            "--model",
+            small.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--reference",
+            reference.to_str().unwrap(),
+            "--resolutions",
+            "",
+        ]);
+        assert_eq!(run.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&run.stderr).contains(named));
+        assert!(!out.join("bench.json").exists());
+    };
+    // A reference of another model (wrong size).
     let reference = dir.path().join("wrong.bin");
     std::fs::write(&reference, [0u8; 100]).unwrap();
-    let run = bench(&[
-        "--model",
-        small.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--reference",
-        reference.to_str().unwrap(),
-        "--resolutions",
-        "",
-    ]);
-    assert_eq!(run.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&run.stderr).contains("wrong.bin"));
-    assert!(!out.join("bench.json").exists());
-
-    // A reference to compute into a missing directory is refused before the run.
-    let nowhere = dir.path().join("no-such-dir").join("ref.bin");
-    let run = bench(&[
-        "--model",
-        small.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--reference",
-        nowhere.to_str().unwrap(),
-        "--resolutions",
-        "",
-    ]);
-    assert_eq!(run.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&run.stderr).contains("no-such-dir"));
-    assert!(!out.join("bench.json").exists());
+    refused(&reference, "wrong.bin");
+    // A reference to compute into a missing directory.
+    refused(
+        &dir.path().join("no-such-dir").join("ref.bin"),
+        "no-such-dir",
+    );
 
     // Wrong usage exits with 2.
     let run = bench(&["--out", out.to_str().unwrap(), "--dt", "0"]);
