@@ -108,6 +108,18 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// The cache file's bytes of `frames`: raw little-endian f64, frame by vertex by x y z.
+fn encode(frames: &Frames) -> Vec<u8> {
+    frames
+        .iter()
+        .flatten()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect()
+}
+
+/// `frames` frames of `vertices` vertices from the start of `bytes` ([`encode`]'s layout;
+/// values past the end are NaN, which [`load`] refuses).
 fn decode(bytes: &[u8], frames: usize, vertices: usize) -> Frames {
     let mut values = bytes
         .chunks_exact(8)
@@ -249,12 +261,7 @@ pub fn compute(
     }
     bar.finish_and_clear();
     let elapsed = clocks.elapsed();
-    let bytes: Vec<u8> = out
-        .iter()
-        .flatten()
-        .flatten()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
+    let bytes = encode(&out);
     let sidecar = Sidecar {
         model_sha256: model_sha256.to_string(),
         settings: *settings,
