@@ -7,7 +7,9 @@
 //! (1 and 0: the direct solve at the same step, to isolate a solver's own error);
 //! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps.
 
-use nape_runtime::{Integrator, LinearSolver, Options, World};
+use nape_runtime::{Integrator, Options, World};
+
+mod solver_arg;
 
 type Frames = Vec<Vec<[f64; 3]>>;
 
@@ -20,6 +22,10 @@ fn env_or(name: &str, default: usize) -> usize {
 }
 
 /// The reference frames from `path`, if it holds `frames` frames of `vertices` vertices.
+///
+/// The format (raw little-endian f64, frame by vertex by x y z) is `nape-bench`'s reference
+/// cache (`tools/nape-bench/src/reference.rs`, the reader and writer that checks a sidecar
+/// too); this example keeps its own short loop because the runtime must not depend on a tool.
 fn load_reference(path: &str, frames: usize, vertices: usize) -> Option<Frames> {
     let bytes = std::fs::read(path).ok()?;
     if bytes.len() != frames * vertices * 24 {
@@ -73,18 +79,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => Integrator::BackwardEuler,
     };
     let newton: usize = args.get(5).map_or(Ok(0), |s| s.parse())?;
-    // `stale:N`: the factor refreshed every N steps, GMRES to NAPE_STALE_TOL (1e-8) between.
-    let linear_solver = match args.get(6) {
-        Some(s) if s.starts_with("stale") => LinearSolver::StaleFactor {
-            refactor_every: s.trim_start_matches("stale:").parse().unwrap_or(1),
-            max_iterations: 30,
-            tolerance: std::env::var("NAPE_STALE_TOL")
-                .ok()
-                .and_then(|t| t.parse().ok())
-                .unwrap_or(1e-8),
-        },
-        _ => LinearSolver::Direct,
-    };
+    // `stale:N`: the factor refreshed every N steps (1 without N).
+    let linear_solver = solver_arg::linear_solver(args.get(6).map(String::as_str), 1);
     let model = nape_format::read_file(std::path::Path::new(path))?;
     let frames = (seconds / dt).round() as usize;
     let reference = Options {

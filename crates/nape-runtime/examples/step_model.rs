@@ -6,7 +6,9 @@
 
 use std::time::Instant;
 
-use nape_runtime::{Integrator, LinearSolver, Options, World};
+use nape_runtime::{Integrator, Options, World};
+
+mod solver_arg;
 
 /// Nanoseconds this process has spent on a CPU (Linux `/proc/self/schedstat`), if readable:
 /// the machine is shared, so wall time overstates the cost.
@@ -38,17 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("be") => Integrator::BackwardEuler,
         _ => Integrator::Trapezoidal,
     };
-    let linear_solver = match args.get(5).map(String::as_str) {
-        Some(s) if s.starts_with("stale") => LinearSolver::StaleFactor {
-            refactor_every: s.trim_start_matches("stale:").parse().unwrap_or(10),
-            max_iterations: 30,
-            tolerance: std::env::var("NAPE_STALE_TOL")
-                .ok()
-                .and_then(|t| t.parse().ok())
-                .unwrap_or(1e-8),
-        },
-        _ => LinearSolver::Direct,
-    };
+    let linear_solver = solver_arg::linear_solver(args.get(5).map(String::as_str), 10);
     let newton: usize = args.get(6).map_or(Ok(0), |s| s.parse())?;
     let threads: usize = args.get(7).map_or(Ok(1), |s| s.parse())?;
     let end_eval = args.get(8).is_some_and(|s| s == "end");
