@@ -5,6 +5,7 @@
 use std::sync::OnceLock;
 
 use nape_render::{Camera, Canvas, Image, Material, Mesh};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::ReportError;
@@ -216,6 +217,22 @@ fn plot_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) ->
     ReportError::Plot(e.to_string())
 }
 
+/// A `width` × `height` plot on a white bitmap: `draw` draws it on the root area.
+fn plot_image(
+    width: u32,
+    height: u32,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), ReportError>,
+) -> Result<Image, ReportError> {
+    let mut rgb = vec![255u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        draw(&root)?;
+        root.present().map_err(plot_error)?;
+    }
+    Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
+}
+
 /// The plots' legend: the labelled series in a pale box at the upper right.
 fn draw_legend<'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, BitMapBackend<'a>, CT>,
@@ -267,11 +284,8 @@ pub fn energy_plot(
     }
     let pad = ((hi - lo) * 0.08).max(1e-6);
     let (lo, hi) = (lo - pad, hi + pad);
-    let mut rgb = vec![255u8; width as usize * height as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
+    plot_image(width, height, |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(36)
@@ -314,9 +328,8 @@ pub fn energy_plot(
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
         }
         draw_legend(&mut chart)?;
-        root.present().map_err(plot_error)?;
-    }
-    Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
+        Ok(())
+    })
 }
 
 /// One setting of an error-against-run-time study, as the plot draws it.
@@ -358,11 +371,8 @@ pub fn error_plot(
     };
     let (x0, x1) = range(&mut points.iter().map(|p| p.wall_ms_per_sim_s));
     let (y0, y1) = range(&mut points.iter().map(|p| y(p)));
-    let mut rgb = vec![255u8; width as usize * height as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root)
+    plot_image(width, height, |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(40)
@@ -437,9 +447,8 @@ pub fn error_plot(
             .label("default setting")
             .legend(|(x, y)| Circle::new((x, y), 6, BLACK.stroke_width(2)));
         draw_legend(&mut chart)?;
-        root.present().map_err(plot_error)?;
-    }
-    Image::from_rgb(width, height, &rgb).ok_or_else(|| ReportError::Plot("plot buffer size".into()))
+        Ok(())
+    })
 }
 
 /// A positive number with three significant digits (`0.0313`, `512`).
