@@ -199,15 +199,18 @@ fn simulate(
     let mut done = 0;
     let mut factorizations = 0;
     let mut wall_s = 0.0;
-    let mut cpu_s = Some(0.0);
     bar.set_length(steps as u64);
     bar.set_position(0);
+    // The on-CPU clock spans the whole loop (the samples' recording, a copy of the skin, is
+    // inside it): `/proc/thread-self/schedstat` advances only at scheduler ticks and
+    // switches, and one-step windows read about 1.7 ms a step too little (nape-bench's
+    // finding, docs/reports/2026-12-17-runtime-bench.md). Wall time is summed per step.
+    let run_clocks = Clocks::start();
     for i in 1..=steps {
         let clocks = Clocks::start();
         let result = world.step(dt);
-        let (w, c) = clocks.elapsed();
+        let (w, _) = clocks.elapsed();
         wall_s += w;
-        cpu_s = cpu_s.zip(c).map(|(a, b)| a + b);
         match result {
             Ok(report) => {
                 factorizations += report.factorizations;
@@ -221,6 +224,7 @@ fn simulate(
         }
         bar.inc(1);
     }
+    let cpu_s = run_clocks.elapsed().1;
     Ok(Run {
         samples,
         steps: done,
