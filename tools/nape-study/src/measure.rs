@@ -1,6 +1,6 @@
 //! Measures shared by both studies: on-CPU time of the calling thread, element quality.
 
-use nape_format::{ElementKind, Model};
+use nape_format::Model;
 use nape_runtime::World;
 
 /// On-CPU time of the calling thread so far, in seconds, from `/proc/thread-self/schedstat`
@@ -39,33 +39,8 @@ impl Clocks {
     }
 }
 
-fn to_vtk(kind: ElementKind) -> nape_volume::CellKind {
-    match kind {
-        ElementKind::Tet4 => nape_volume::CellKind::Tet4,
-        ElementKind::Hex8 => nape_volume::CellKind::Hex8,
-        ElementKind::Wedge6 => nape_volume::CellKind::Wedge6,
-    }
-}
-
 /// The smallest corner scaled Jacobian of any FE element of the world now (nape-volume's
 /// measure, as nape-check and nape-sim report it); `None` without elements.
 pub fn min_scaled_jacobian(model: &Model, world: &World) -> Option<f64> {
-    let mut worst: Option<f64> = None;
-    for (f, body) in model.fe_bodies.iter().enumerate() {
-        let x = world.fe_nodes(f);
-        let mut at = 0;
-        for &kind in &body.element_kinds {
-            let n = kind.nodes();
-            let p: Vec<nape_volume::Point> = body.connectivity[at..at + n]
-                .iter()
-                .map(|&i| nalgebra::Point3::from(x[i as usize]))
-                .collect();
-            at += n;
-            let m = nape_volume::quality::corner_scaled_jacobians(to_vtk(kind), &p)
-                .into_iter()
-                .fold(f64::INFINITY, f64::min);
-            worst = Some(worst.map_or(m, |w: f64| w.min(m)));
-        }
-    }
-    worst
+    nape_sim::min_scaled_jacobian(model, world, 0).map(|w| w.scaled_jacobian)
 }
