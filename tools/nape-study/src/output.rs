@@ -4,10 +4,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
-
-use plotters::prelude::*;
-use plotters::style::FontStyle;
 
 use crate::StudyError;
 use crate::config::{IntegratorChoice, Study};
@@ -168,125 +164,31 @@ pub fn stability_csv(outcomes: &[Outcome]) -> String {
     out
 }
 
-fn font() -> Result<(), String> {
-    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
-    REGISTERED
-        .get_or_init(|| {
-            plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "the embedded DejaVu Sans font does not load".to_string())
-        })
-        .clone()
-}
-
 /// The Pareto plot of one scene as PNG bytes: RMS skin error against wall ms per simulated
-/// second, both axes logarithmic; the front joined and drawn in red, the default ringed.
+/// second, both axes logarithmic (nape-report's `error_plot`, which the pipeline report
+/// draws from the same CSV); the front joined in red, the default ringed.
 pub fn pareto_png(scene: &str, rows: &[Row]) -> Result<Vec<u8>, String> {
-    font()?;
-    let points: Vec<(&Row, f64, f64)> = rows
+    let points: Vec<nape_report::figures::ErrorPoint> = rows
         .iter()
         .filter(|r| !r.reference)
         .filter_map(|r| {
-            r.skin_mm
-                .map(|(rms, _)| (r, r.wall_ms_per_sim_s, rms.max(1e-6)))
+            r.skin_mm.map(|(rms, _)| nape_report::figures::ErrorPoint {
+                wall_ms_per_sim_s: r.wall_ms_per_sim_s,
+                rms_skin_mm: rms.max(1e-6),
+                integrator: r.setting.integrator.name().to_string(),
+                on_front: r.on_front,
+                default: r.setting.is_default(),
+            })
         })
         .collect();
     if points.is_empty() {
         return Err(format!("scene {scene}: no completed setting to plot"));
     }
-    let (w, h) = (900u32, 600u32);
-    let mut rgb = vec![255u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let range = |v: &mut dyn Iterator<Item = f64>| {
-            let (lo, hi) = v.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
-            (lo / 1.5, hi * 1.5)
-        };
-        let (x0, x1) = range(&mut points.iter().map(|p| p.1));
-        let (y0, y1) = range(&mut points.iter().map(|p| p.2));
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{scene}: RMS skin error against run time"),
-                ("sans-serif", 22),
-            )
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("wall ms per simulated second")
-            .y_desc("RMS skin error, mm")
-            .label_style(("sans-serif", 14))
-            .x_labels(8)
-            .y_labels(10)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.3}"))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (integrator, color) in [
-            (IntegratorChoice::BackwardEuler, BLUE),
-            (IntegratorChoice::Newmark, GREEN),
-        ] {
-            chart
-                .draw_series(
-                    points
-                        .iter()
-                        .filter(|p| p.0.setting.integrator == integrator)
-                        .map(|p| Circle::new((p.1, p.2), 4, color.filled())),
-                )
-                .map_err(|e| e.to_string())?
-                .label(integrator.name())
-                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
-        }
-        let mut front: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| p.0.on_front)
-            .map(|p| (p.1, p.2))
-            .collect();
-        front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(front.clone(), RED.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], RED.stroke_width(2)));
-        chart
-            .draw_series(
-                front
-                    .iter()
-                    .map(|&p| Circle::new(p, 6, RED.stroke_width(2))),
-            )
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(
-                points
-                    .iter()
-                    .filter(|p| p.0.setting.is_default())
-                    .map(|p| Circle::new((p.1, p.2), 10, BLACK.stroke_width(2))),
-            )
-            .map_err(|e| e.to_string())?
-            .label("default (be, 1/60 s, n0, direct)")
-            .legend(|(x, y)| Circle::new((x, y), 6, BLACK.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    let mut png_bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut png_bytes, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut writer = enc.write_header().map_err(|e| e.to_string())?;
-        writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
-    }
-    Ok(png_bytes)
+    let title = format!("{scene}: RMS skin error against run time");
+    nape_report::figures::error_plot(&title, &points, 900, 600)
+        .map_err(|e| e.to_string())?
+        .encode_png()
+        .map_err(|e| e.to_string())
 }
 
 fn num(v: Option<f64>) -> String {
