@@ -13,9 +13,11 @@
 //!   area to the simulated vertices; static vertices carry no mass;
 //! - epidermal springs are the skin mesh edges with at least one simulated end (an edge
 //!   between two static vertices can never stretch);
-//! - an FE body's connected pieces that no soft constraint holds are left out (they would
-//!   fall freely); skin vertices bound to them are re-bound to the nearest node of the rest of
-//!   the muscle;
+//! - the connected pieces of one FE body are tied across the gaps between them by tie
+//!   springs ([`crate::ties`], `[bake.tie]`);
+//! - an FE body's connected pieces that no soft constraint holds (directly, or through nodes
+//!   or ties to held pieces) are left out (they would fall freely); skin vertices bound to
+//!   them are re-bound to the nearest node of the rest of the muscle;
 //! - each rigid body's stored surface is its cleaned surface simplified to `surface_error`
 //!   (0.1 mm by default), unless that would open it;
 //! - a rest length below [`MIN_REST_LENGTH`] (a node or vertex lying on its anchor) is raised
@@ -58,6 +60,8 @@ pub struct AssemblyReport {
     pub fe_bodies: Vec<FeSummary>,
     /// Pieces of FE bodies left out, per body, and why.
     pub dropped_pieces: Vec<DroppedPieces>,
+    /// Tie springs per FE body that has them ([`crate::ties`]).
+    pub ties: Vec<TieSummary>,
     /// Skin vertices bound to a left-out piece, re-bound to the nearest node of the rest of
     /// their muscle.
     pub skin_rebound_to_nodes: usize,
@@ -105,6 +109,17 @@ pub struct DroppedPieces {
     pub reason: String,
 }
 
+/// The tie springs of one FE body.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TieSummary {
+    /// The FE body.
+    pub fe_body: String,
+    /// Tie springs kept (both ends on kept pieces).
+    pub springs: usize,
+    /// The longest, mm.
+    pub longest_mm: f64,
+}
+
 /// Old-to-new node and element numbers of an FE body (`u32::MAX`: left out).
 struct FeMaps {
     node: Vec<u32>,
@@ -140,6 +155,8 @@ pub struct Component {
     pub elements: usize,
     /// Nodes tied to a bone by a soft constraint.
     pub constrained_nodes: usize,
+    /// Nodes tied to another piece of the same FE body by tie springs.
+    pub tied_nodes: usize,
 }
 
 /// Whether soft constraints at `points` hold a piece against rotation: at least three of
@@ -386,6 +403,7 @@ pub fn assemble(
     // away.
     let mut fe_bodies = Vec::with_capacity(art.volumes.len());
     let mut fe_maps = Vec::with_capacity(art.volumes.len());
+    let mut fe_ties: Vec<Vec<crate::ties::Tie>> = Vec::with_capacity(art.volumes.len());
     for v in &art.volumes {
         let cells: Vec<&[u32]> = v
             .mesh
@@ -411,13 +429,27 @@ pub fn assemble(
             p.sort_unstable();
             p.dedup();
         });
+        let ties = crate::ties::find_ties(&v.mesh.nodes, &cells, &params.tie);
+        let mut tied: Vec<Vec<u32>> = vec![Vec::new(); v.mesh.nodes.len()];
+        for t in &ties {
+            tied[t.a as usize].push(t.b);
+            tied[t.b as usize].push(t.a);
+        }
         let mut components = vec![
             Component {
                 elements: 0,
-                constrained_nodes: 0
+                constrained_nodes: 0,
+                tied_nodes: 0,
             };
             pieces
         ];
+        for (n, t) in tied.iter().enumerate() {
+            if !t.is_empty() {
+                for &p in &node_pieces[n] {
+                    components[p].tied_nodes += 1;
+                }
+            }
+        }
         for &p in &piece {
             components[p].elements += 1;
         }
@@ -437,8 +469,8 @@ pub fn assemble(
                 }
             }
         }
-        // Held: by soft constraints, or through nodes shared with held pieces, at three
-        // points off one line; repeated until nothing changes.
+        // Held: by soft constraints, or through nodes shared with or tied to held pieces, at
+        // three points off one line; repeated until nothing changes.
         let mut held = vec![false; pieces];
         loop {
             let mut changed = false;
@@ -449,8 +481,11 @@ pub fn assemble(
                 let points: Vec<Point3<f64>> = piece_nodes[p]
                     .iter()
                     .filter(|&&n| {
+                        let held_other =
+                            |m: u32| node_pieces[m as usize].iter().any(|&q| q != p && held[q]);
                         constrained[n as usize]
-                            || node_pieces[n as usize].iter().any(|&q| q != p && held[q])
+                            || held_other(n)
+                            || tied[n as usize].iter().any(|&m| held_other(m))
                     })
                     .map(|&n| v.mesh.nodes[n as usize])
                     .collect();
@@ -498,8 +533,8 @@ pub fn assemble(
                 pieces: dropped.len(),
                 elements: dropped.iter().map(|c| c.elements).sum(),
                 nodes: v.mesh.nodes.len() - kept_nodes.len(),
-                reason: "held at fewer than three non-collinear nodes (soft constraints or \
-                         nodes shared with held pieces): it would fall or swing freely"
+                reason: "held at fewer than three non-collinear nodes (soft constraints, or \
+                         nodes shared with or tied to held pieces): it would fall or swing freely"
                     .into(),
             });
         }
@@ -564,6 +599,14 @@ pub fn assemble(
             rest_volumes: volumes,
             material,
         });
+        fe_ties.push(
+            ties.iter()
+                .filter_map(|t| {
+                    let (a, b) = (node_map[t.a as usize], node_map[t.b as usize]);
+                    (a != u32::MAX && b != u32::MAX).then_some(crate::ties::Tie { a, b, ..*t })
+                })
+                .collect(),
+        );
         fe_maps.push(FeMaps {
             node: node_map,
             element: element_map,
@@ -597,6 +640,35 @@ pub fn assemble(
             params.constraint.damping,
             c.distance_m,
         );
+    }
+
+    // Ties inside FE bodies.
+    for (f, ties) in fe_ties.iter().enumerate() {
+        if ties.is_empty() {
+            continue;
+        }
+        for t in ties {
+            let ends = [t.a, t.b].map(|node| {
+                anchors.add(Anchor::FeNode {
+                    fe_body: f as u32,
+                    node,
+                })
+            });
+            add_spring(
+                &mut springs,
+                &mut report,
+                SpringKind::Tie,
+                ends,
+                params.tie.stiffness,
+                params.tie.damping,
+                t.length,
+            );
+        }
+        report.ties.push(TieSummary {
+            fe_body: fe_bodies[f].name.clone(),
+            springs: ties.len(),
+            longest_mm: ties.iter().map(|t| t.length).fold(0.0, f64::max) * 1e3,
+        });
     }
 
     // The skin.

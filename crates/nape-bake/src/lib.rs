@@ -8,6 +8,7 @@
 //! - [`assemble`] builds the full model: nape-rig's bodies (masses from `data/masses.toml`,
 //!   inertia from each closed surface at d = m / v), joints and actuators, the FE muscles with
 //!   the runtime's own rest data, the constraint springs, the skin network and its binding;
+//! - [`ties`] joins the pieces one muscle's volume mesh fell into across their gaps;
 //! - a scene file (`pipelines/scenes/*.toml`) is compiled into joint and activation tracks by
 //!   `nape-scene` against the full model; [`prune`] leaves out what the scene cannot move or
 //!   does not look at, and says why.
@@ -35,6 +36,7 @@ pub mod assemble;
 pub mod error;
 pub mod params;
 pub mod prune;
+pub mod ties;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

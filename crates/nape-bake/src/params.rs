@@ -35,6 +35,9 @@ pub struct BakeSection {
     /// file's.
     #[serde(default)]
     pub constraint: SpringSection,
+    /// Tie springs across the gaps between the pieces of one FE body (`crate::ties`).
+    #[serde(default)]
+    pub tie: TieSection,
     /// Mass of the skin per area, lumped to its vertices (default `2.2 kg/m2`: skin of density
     /// 1.1 g/cm³ and 2 mm thickness).
     pub skin_areal_density: Option<Quantity>,
@@ -72,6 +75,22 @@ pub struct SpringSection {
     pub damping: Option<Quantity>,
 }
 
+/// The `[bake.tie]` section as written; missing fields take [`crate::ties::DEFAULT_TIES`].
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TieSection {
+    /// Widest gap between two pieces of one FE body that is tied (`"6 mm"`; `"0 mm"`: none).
+    pub gap: Option<Quantity>,
+    /// Nodes within the smallest gap plus this are tied (`"1.5 mm"`).
+    pub band: Option<Quantity>,
+    /// Nodes of the other piece each tied node is joined to (3).
+    pub neighbours: Option<usize>,
+    /// Stiffness of each tie (`"3e4 N/m"`).
+    pub stiffness: Option<Quantity>,
+    /// Damping on the length rate of each tie (`"0.1 N s/m"`).
+    pub damping: Option<Quantity>,
+}
+
 /// A spring family in SI units.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SpringParams {
@@ -98,6 +117,8 @@ pub struct BakeParams {
     pub connecting: SpringParams,
     /// Soft-constraint springs.
     pub constraint: SpringParams,
+    /// Tie springs inside FE bodies.
+    pub tie: crate::ties::TieParams,
     /// Skin mass per area, kg/m².
     pub skin_areal_density: f64,
     /// Largest departure of a stored rigid surface from the cleaned one, m (0: not simplified).
@@ -189,6 +210,7 @@ impl BakeParams {
                 stiffness: None,
                 damping: 0.1,
             },
+            tie: crate::ties::DEFAULT_TIES,
             skin_areal_density: 2.2,
             surface_error: 1e-4,
         }
@@ -301,6 +323,43 @@ impl BakeParams {
                 "must be positive".to_string(),
             ));
         }
+        let t = &section.tie;
+        let length = |field: &str, v: &Option<Quantity>, default: f64| match v {
+            None => Ok(default),
+            Some(v) => nape_mesh::quantity::parse_length_or_zero(v).map_err(|e| bad(field, e)),
+        };
+        let tie = crate::ties::TieParams {
+            gap: length("bake.tie.gap", &t.gap, d.tie.gap)?,
+            band: length("bake.tie.band", &t.band, d.tie.band)?,
+            neighbours: t.neighbours.unwrap_or(d.tie.neighbours),
+            stiffness: quantity(
+                "bake.tie.stiffness",
+                &t.stiffness,
+                Kind::Stiffness,
+                d.tie.stiffness,
+            )?,
+            damping: quantity(
+                "bake.tie.damping",
+                &t.damping,
+                Kind::LinearDamping,
+                d.tie.damping,
+            )?,
+        };
+        if tie.gap < 0.0 || tie.band < 0.0 {
+            return Err(bad("bake.tie", "gap and band must be ≥ 0".into()));
+        }
+        if tie.stiffness <= 0.0 || tie.damping < 0.0 {
+            return Err(bad(
+                "bake.tie",
+                "stiffness must be positive and damping ≥ 0".into(),
+            ));
+        }
+        if tie.gap > 0.0 && tie.neighbours == 0 {
+            return Err(bad(
+                "bake.tie.neighbours",
+                "must be at least 1 (or set gap = \"0 mm\")".into(),
+            ));
+        }
         let surface_error = match &section.surface_error {
             None => d.surface_error,
             Some(v) => nape_mesh::quantity::parse_length_or_zero(v)
@@ -314,6 +373,7 @@ impl BakeParams {
             epidermal: spring("bake.epidermal", &section.epidermal, d.epidermal)?,
             connecting: spring("bake.connecting", &section.connecting, d.connecting)?,
             constraint: spring("bake.constraint", &section.constraint, d.constraint)?,
+            tie,
             skin_areal_density,
         })
     }

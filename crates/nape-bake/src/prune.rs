@@ -680,7 +680,7 @@ pub fn prune(model: &Model, scene: &Scene) -> (Model, PruneReport) {
             {
                 Some("both ends never move or were removed")
             }
-            SpringKind::Constraint if !carrier_kept(a) || !carrier_kept(b) => {
+            SpringKind::Constraint | SpringKind::Tie if !carrier_kept(a) || !carrier_kept(b) => {
                 Some("its FE body was removed")
             }
             _ => None,

@@ -23,7 +23,7 @@ pub const FORMAT_NAME: &str = "nape-model";
 pub const VERSION_MAJOR: u32 = 1;
 /// Minor version: additive changes; a reader accepts newer minors and ignores what it does
 /// not know.
-pub const VERSION_MINOR: u32 = 1;
+pub const VERSION_MINOR: u32 = 2;
 /// The only key of the safetensors `__metadata__` map; its value is the JSON document.
 pub const METADATA_KEY: &str = "nape";
 /// Largest header (JSON) length the reader accepts, bytes.

@@ -23,7 +23,7 @@ pub struct Model {
     pub joints: Vec<Joint>,
     /// Hill-type point-to-point actuators.
     pub actuators: Vec<Actuator>,
-    /// Every spring (epidermal, connecting, constraint, crossed), struct-of-arrays.
+    /// Every spring (epidermal, connecting, constraint, crossed, tie), struct-of-arrays.
     pub springs: Springs,
     /// Deformable (finite-element) bodies.
     pub fe_bodies: Vec<FeBody>,
@@ -232,6 +232,9 @@ pub enum SpringKind {
     Constraint = 2,
     /// Crossed elastic strand (cricoid–base, hyoid–thyroid membranes).
     Crossed = 3,
+    /// Tie (1.2): an FE node to a node of another connected piece of the same FE body,
+    /// bridging a gap the volume meshing left inside one muscle.
+    Tie = 4,
 }
 
 impl SpringKind {
@@ -246,6 +249,7 @@ impl SpringKind {
             1 => Some(SpringKind::Connecting),
             2 => Some(SpringKind::Constraint),
             3 => Some(SpringKind::Crossed),
+            4 => Some(SpringKind::Tie),
             _ => None,
         }
     }

@@ -313,6 +313,15 @@ pub fn sample_model() -> Model {
             fe_body: 0,
             node: 8,
         },
+        // 12, 13: a hexahedron node and a tetrahedron node, joined by a tie (format 1.2)
+        Anchor::FeNode {
+            fe_body: 0,
+            node: 1,
+        },
+        Anchor::FeNode {
+            fe_body: 0,
+            node: 14,
+        },
     ];
     let mut springs = Springs::default();
     for [a, b] in [[0u32, 1], [0, 2], [1, 3], [2, 3], [0, 3]] {
@@ -330,6 +339,11 @@ pub fn sample_model() -> Model {
     // to the mandible, the wedge to the base.
     springs.push(SpringKind::Crossed, [5, 9], 6.0e3, 0.1, 0.2);
     springs.push(SpringKind::Crossed, [11, 4], 6.0e3, 0.1, 0.13);
+    let tie = (0..3)
+        .map(|i| (fe.nodes[1][i] - fe.nodes[14][i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    springs.push(SpringKind::Tie, [12, 13], 3.0e4, 0.1 * tie, tie);
     anchors.shrink_to_fit();
     let skin = Skin {
         vertex_masses: vec![0.001, 0.001, 0.001, 0.0],

@@ -175,7 +175,7 @@ fn out_of_range_indices_are_rejected() {
         FormatError::IndexOutOfRange { field, index, len } => {
             assert_eq!(field, "springs.anchors[0][1]");
             assert_eq!(index, 999);
-            assert_eq!(len, 12);
+            assert_eq!(len, 14);
         }
         other => panic!("{other}"),
     }
@@ -257,10 +257,10 @@ fn versions_are_checked() {
     let newer_major = edit(|p| p.doc = p.doc.replace("\"major\":1", "\"major\":2"));
     let e = err(&newer_major);
     assert!(
-        matches!(&e, FormatError::UnsupportedVersion { found, supported } if found == "2.1" && supported == "1.1")
+        matches!(&e, FormatError::UnsupportedVersion { found, supported } if found == "2.2" && supported == "1.2")
     );
     let msg = e.to_string();
-    assert!(msg.contains("2.1") && msg.contains("1.1"), "{msg}");
+    assert!(msg.contains("2.2") && msg.contains("1.2"), "{msg}");
     let older_major = edit(|p| p.doc = p.doc.replace("\"major\":1", "\"major\":0"));
     assert!(matches!(
         err(&older_major),
@@ -269,7 +269,7 @@ fn versions_are_checked() {
 
     // A newer minor version reads, ignoring a tensor this reader does not know.
     let newer_minor = edit(|p| {
-        p.doc = p.doc.replace("\"minor\":1", "\"minor\":3");
+        p.doc = p.doc.replace("\"minor\":2", "\"minor\":3");
         p.tensors.insert(
             "zzz.future".into(),
             (Dtype::F64, vec![1], f64_bytes(&[1.0])),
@@ -280,7 +280,7 @@ fn versions_are_checked() {
     assert_eq!(manifest.version.to_string(), "1.3");
     // A 1.0 file has no head shares: it reads with none.
     let v1_0 = edit(|p| {
-        p.doc = p.doc.replace("\"minor\":1", "\"minor\":0");
+        p.doc = p.doc.replace("\"minor\":2", "\"minor\":0");
         p.tensors.remove("joints.head_share");
     });
     let (model, manifest) = read_with_manifest(&v1_0).expect("a 1.0 file reads");
@@ -526,9 +526,15 @@ fn read_unchecked_reports_the_digest_and_skips_validation() {
     assert_eq!(manifest, read_with_manifest(&bytes).expect("reads").1);
 
     // A flipped data byte: read refuses the digest, read_unchecked reports it.
+    // (The lowest bit of the first spring stiffness: a byte whose flip decodes.)
     let mut flipped = bytes.clone();
-    let last = flipped.len() - 1;
-    flipped[last] ^= 1;
+    let header = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let json: serde_json::Value =
+        serde_json::from_slice(&bytes[8..8 + header]).expect("the header is JSON");
+    let k0 = json["springs.k"]["data_offsets"][0]
+        .as_u64()
+        .expect("springs.k has offsets") as usize;
+    flipped[8 + header + k0] ^= 1;
     let (_, manifest, status) = read_unchecked(&flipped).expect("still decodes");
     match status {
         DigestStatus::Mismatch { stored, computed } => {

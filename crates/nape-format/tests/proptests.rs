@@ -255,11 +255,12 @@ fn build(s: &Sizes) -> Model {
         SpringKind::Connecting,
         SpringKind::Constraint,
         SpringKind::Crossed,
+        SpringKind::Tie,
     ];
     let mut springs = Springs::default();
     for _ in 0..s.springs {
         let a = [g.index(anchors.len()), g.index(anchors.len())];
-        let kind = spring_kinds[g.below(4)];
+        let kind = spring_kinds[g.below(spring_kinds.len())];
         let (k, d, l) = (g.f(), g.f(), g.f());
         springs.push(kind, a, k, d, l);
     }

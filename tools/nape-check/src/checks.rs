@@ -124,6 +124,7 @@ fn spring_kind_name(kind: SpringKind) -> &'static str {
         SpringKind::Connecting => "connecting",
         SpringKind::Constraint => "constraint",
         SpringKind::Crossed => "crossed",
+        SpringKind::Tie => "tie",
     }
 }
 
@@ -206,6 +207,7 @@ pub(crate) fn run(m: &Model, o: &CheckOptions, digest: Option<&DigestStatus>) ->
     anchors(&mut c, m);
     skin(&mut c, m);
     fe_pieces(&mut c, m);
+    tie_springs(&mut c, m);
     scene(&mut c, m);
     // The safety net: a model whose named invariants all hold must also pass the format's
     // own validation, so that a file nape-check passes always reads.
@@ -1395,8 +1397,49 @@ fn anchors(c: &mut Ctx, m: &Model) {
 // ---------------------------------------------------------------------------------------
 // Skin
 
+/// Every tie spring joins two FE-node anchors of one FE body.
+fn tie_springs(c: &mut Ctx, m: &Model) {
+    for (s, (&kind, ends)) in m.springs.kind.iter().zip(&m.springs.anchors).enumerate() {
+        if kind != SpringKind::Tie || ends.iter().any(|&a| a as usize >= m.anchors.len()) {
+            continue;
+        }
+        let body = |a: u32| match m.anchors[a as usize] {
+            Anchor::FeNode { fe_body, .. } => Some(fe_body),
+            _ => None,
+        };
+        let ok = matches!((body(ends[0]), body(ends[1])), (Some(a), Some(b)) if a == b);
+        c.test(
+            Invariant::TieEnds,
+            ok,
+            || spring_item(m, s),
+            || {
+                format!(
+                    "must join two nodes of one FE body; its ends are {} and {}",
+                    anchor_item(m, ends[0] as usize),
+                    anchor_item(m, ends[1] as usize)
+                )
+            },
+        );
+    }
+}
+
+/// The node pairs of the tie springs of FE body `f` whose two ends are nodes of it.
+fn tie_ends(m: &Model, f: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let node = move |a: u32| match m.anchors.get(a as usize) {
+        Some(Anchor::FeNode { fe_body, node }) if *fe_body as usize == f => Some(*node as usize),
+        _ => None,
+    };
+    m.springs
+        .kind
+        .iter()
+        .zip(&m.springs.anchors)
+        .filter(|(k, _)| **k == SpringKind::Tie)
+        .filter_map(move |(_, &[a, b])| Some((node(a)?, node(b)?)))
+}
+
 /// Every connected piece of every FE body holds a node that a constraint spring, a crossed
-/// spring or an actuator pulls on. Out-of-range indices are skipped (`index_range` names them).
+/// spring or an actuator pulls on, or is tied to such a piece by tie springs. Out-of-range
+/// indices are skipped (`index_range` names them).
 fn fe_pieces(c: &mut Ctx, m: &Model) {
     let offsets: Vec<Vec<usize>> = m
         .fe_bodies
@@ -1463,12 +1506,34 @@ fn fe_pieces(c: &mut Ctx, m: &Model) {
             .collect();
         let piece = nape_format::connected_pieces(n, &elements);
         let mut pieces: Vec<(usize, usize, bool)> = Vec::new(); // elements, first, held
+        let mut piece_of_node = vec![usize::MAX; n];
         for (e, (&p, el)) in piece.iter().zip(&elements).enumerate() {
             if p == pieces.len() {
                 pieces.push((0, e, false));
             }
             pieces[p].0 += 1;
             pieces[p].2 |= el.iter().any(|&i| held[f][i as usize]);
+            el.iter().for_each(|&i| piece_of_node[i as usize] = p);
+        }
+        // A piece tied to a held piece of the same body is held through its ties.
+        let ties: Vec<(usize, usize)> = tie_ends(m, f)
+            .filter_map(|(a, b)| {
+                let (pa, pb) = (*piece_of_node.get(a)?, *piece_of_node.get(b)?);
+                (pa != usize::MAX && pb != usize::MAX).then_some((pa, pb))
+            })
+            .collect();
+        loop {
+            let mut changed = false;
+            for &(pa, pb) in &ties {
+                if pieces[pa].2 != pieces[pb].2 {
+                    pieces[pa].2 = true;
+                    pieces[pb].2 = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
         }
         for (count, first, is_held) in pieces {
             c.test(
@@ -1478,7 +1543,8 @@ fn fe_pieces(c: &mut Ctx, m: &Model) {
                 || {
                     format!(
                         "a piece of {count} element(s) (from element {first}) is held by no \
-                         constraint, crossed spring or actuator: it would fall freely"
+                         constraint, crossed spring or actuator, nor tied to a held piece: it \
+                         would fall freely"
                     )
                 },
             );

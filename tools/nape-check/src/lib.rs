@@ -102,9 +102,12 @@ pub enum Invariant {
     /// Skin spring indices strictly increase.
     SkinSpringOrder,
     /// Every connected piece of an FE body (elements sharing nodes) is held: one of its nodes
-    /// carries an anchor of a constraint spring, a crossed spring or an actuator. A piece
-    /// that nothing holds falls freely.
+    /// carries an anchor of a constraint spring, a crossed spring or an actuator, or tie
+    /// springs join it to a held piece. A piece that nothing holds falls freely.
     FePieceHeld,
+    /// Every tie spring joins two nodes of one FE body (format 1.2; nape-bake's ties across
+    /// the gaps inside a muscle).
+    TieEnds,
     /// Scene: ordered region of interest, tracks in increasing order with at least one key,
     /// strictly increasing key times, revolute values in column 0, activations in [0, 1].
     Scene,
@@ -115,7 +118,7 @@ pub enum Invariant {
 
 impl Invariant {
     /// Every invariant, in report order.
-    pub const ALL: [Invariant; 34] = [
+    pub const ALL: [Invariant; 35] = [
         Invariant::Digest,
         Invariant::Finite,
         Invariant::IndexRange,
@@ -148,6 +151,7 @@ impl Invariant {
         Invariant::SkinConnectingSpring,
         Invariant::SkinSpringOrder,
         Invariant::FePieceHeld,
+        Invariant::TieEnds,
         Invariant::Scene,
         Invariant::FormatRule,
     ];
@@ -187,6 +191,7 @@ impl Invariant {
             Invariant::SkinConnectingSpring => "skin_connecting_spring",
             Invariant::SkinSpringOrder => "skin_spring_order",
             Invariant::FePieceHeld => "fe_piece_held",
+            Invariant::TieEnds => "tie_ends",
             Invariant::Scene => "scene",
             Invariant::FormatRule => "format_rule",
         }

@@ -145,6 +145,12 @@ const CASES: &[Case] = &[
         "spring 9 (crossed)",
     ),
     (
+        "a tie with a bone end",
+        |m| m.springs.kind[9] = nape_format::SpringKind::Tie,
+        "tie_ends",
+        "spring 9 (tie)",
+    ),
+    (
         "infinite stiffness",
         |m| m.springs.k[4] = f64::INFINITY,
         "spring_stiffness",

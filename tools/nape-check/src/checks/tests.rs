@@ -121,8 +121,8 @@ fn indices_out_of_range_are_named_and_never_panic() {
     m.springs.anchors[0][1] = 99;
     m.fe_bodies[0].connectivity[17] = 18;
     m.skin.triangles[1][2] = 4;
-    m.skin.springs[7] = 11;
-    m.skin.bindings[0].anchor = 12;
+    m.skin.springs[7] = 12;
+    m.skin.bindings[0].anchor = 14;
     if let Anchor::FeElement { element, .. } = &mut m.anchors[5] {
         *element = 3;
     }
@@ -143,11 +143,11 @@ fn indices_out_of_range_are_named_and_never_panic() {
         .collect();
     for want in [
         "joint 1 \"skull-mandible\": child = 7 is out of range (must be below 3)",
-        "spring 0 (epidermal): anchor 1 = 99 is out of range (must be below 12)",
+        "spring 0 (epidermal): anchor 1 = 99 is out of range (must be below 14)",
         "fe_body 0 \"sternohyoid\": connectivity entry 17 = 18",
         "skin: triangle 1 corner 2 = 4",
-        "skin: spring entry 7 = 11",
-        "skin vertex 0: binding anchor = 12",
+        "skin: spring entry 7 = 12",
+        "skin vertex 0: binding anchor = 14",
         "anchor 5 (fe_element): element = 3 is out of range (must be below 3)",
         "scene joint track 0: joint = 2",
         "scene activation track 0: actuator = 1",
