@@ -660,7 +660,10 @@ pub fn assemble(
                 SpringKind::Tie,
                 ends,
                 params.tie.stiffness,
-                params.tie.damping,
+                params
+                    .tie
+                    .damping
+                    .unwrap_or(fe_bodies[f].material.rayleigh_beta * params.tie.stiffness),
                 t.length,
             );
         }

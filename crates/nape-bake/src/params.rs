@@ -87,7 +87,8 @@ pub struct TieSection {
     pub neighbours: Option<usize>,
     /// Stiffness of each tie (`"3e4 N/m"`).
     pub stiffness: Option<Quantity>,
-    /// Damping on the length rate of each tie (`"0.1 N s/m"`).
+    /// Damping on the length rate of each tie (`"30 N s/m"`); by default the muscle's
+    /// Rayleigh β times the tie's stiffness.
     pub damping: Option<Quantity>,
 }
 
@@ -338,17 +339,17 @@ impl BakeParams {
                 Kind::Stiffness,
                 d.tie.stiffness,
             )?,
-            damping: quantity(
-                "bake.tie.damping",
-                &t.damping,
-                Kind::LinearDamping,
-                d.tie.damping,
-            )?,
+            damping: match &t.damping {
+                None => d.tie.damping,
+                Some(v) => {
+                    Some(parse(v, Kind::LinearDamping).map_err(|e| bad("bake.tie.damping", e))?)
+                }
+            },
         };
         if tie.gap < 0.0 || tie.band < 0.0 {
             return Err(bad("bake.tie", "gap and band must be ≥ 0".into()));
         }
-        if tie.stiffness <= 0.0 || tie.damping < 0.0 {
+        if tie.stiffness <= 0.0 || tie.damping.is_some_and(|c| c < 0.0) {
             return Err(bad(
                 "bake.tie",
                 "stiffness must be positive and damping ≥ 0".into(),

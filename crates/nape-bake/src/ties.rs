@@ -25,20 +25,22 @@ pub struct TieParams {
     pub neighbours: usize,
     /// Stiffness of each tie spring, N/m.
     pub stiffness: f64,
-    /// Damping on the length rate of each tie spring, N·s/m.
-    pub damping: f64,
+    /// Damping on the length rate of each tie spring, N·s/m (`None`: the muscle's Rayleigh
+    /// β times `stiffness`, so a tie is damped like the tissue it stands for).
+    pub damping: Option<f64>,
 }
 
 /// Default ties: pieces up to 6 mm apart (the widest gap inside a BodyParts3D muscle is
 /// 4.6 mm), nodes within 1.5 mm of the closest approach, three neighbours, 3e4 N/m (15 times a
-/// soft constraint; 1e4 and 1e5 N/m gave the same motion to 0.02 mm RMS) and the soft
-/// constraints' 0.1 N·s/m.
+/// soft constraint; 1e4 and 1e5 N/m gave the same motion to 0.02 mm RMS), damped like the
+/// muscle (β k: 30 N·s/m at the paper's β = 1 ms; with a light 0.1 N·s/m the ties rang, and
+/// the phantom's error stopped falling with the step).
 pub const DEFAULT_TIES: TieParams = TieParams {
     gap: 6e-3,
     band: 1.5e-3,
     neighbours: 3,
     stiffness: 3e4,
-    damping: 0.1,
+    damping: None,
 };
 
 /// One tie: two nodes of an FE body (mesh numbering) and their rest distance, m.

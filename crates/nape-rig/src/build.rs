@@ -9,7 +9,7 @@ use nape_manifest::{Role, RoleKind, Side};
 
 use crate::error::RigError;
 use crate::geometry::{
-    FACING_REACH, Point, Solid, check_point, extreme, facing_pairs, mean_midpoint,
+    FACING_REACH, Point, Solid, check_point, extreme, facing_pairs, mean_midpoint, settled,
 };
 use crate::mass::MassProperties;
 use crate::tables::{
@@ -283,6 +283,7 @@ fn joints(ctx: &Ctx<'_>) -> Result<Vec<RigJoint>, RigError> {
                         region
                     ))
                 })?;
+                let pivot = settled(pivot, parent, child, t.tolerance, t.between_reach);
                 let c = check_point("pivot", &pivot, parent, child, t.tolerance, t.between_reach);
                 (pivot, None, vec![c], pairs.len())
             }
@@ -326,7 +327,8 @@ fn joints(ctx: &Ctx<'_>) -> Result<Vec<RigJoint>, RigError> {
                     n += pairs.len();
                     pts.push(p);
                 }
-                let (l, r) = (pts[0], pts[1]);
+                let [l, r] = [pts[0], pts[1]]
+                    .map(|p| settled(p, parent, child, t.tolerance, t.between_reach));
                 let axis = (l - r)
                     .try_normalize(1e-9)
                     .ok_or_else(|| err("the two side points coincide".into()))?;

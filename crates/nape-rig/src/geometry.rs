@@ -189,6 +189,24 @@ pub fn check_point(
     }
 }
 
+/// A joint point that fails the surface test ([`check_point`]) moved to the midpoint of its
+/// closest points on the two surfaces, up to three times while it still fails; a point that
+/// passes is returned as it is. The mean of a curved patch's midpoints can lie off the middle
+/// of the gap: on the phantom at resolutions 5 and 8 a TMJ side point came out 1.4 mm from the
+/// skull and 5.0 mm from the condyle (the tolerance).
+pub fn settled(p: Point, parent: &Solid, child: &Solid, tolerance: f64, reach: f64) -> Point {
+    let mut p = p;
+    for _ in 0..3 {
+        if check_point("", &p, parent, child, tolerance, reach).ok {
+            break;
+        }
+        let (_, qp, _) = parent.probe(&p);
+        let (_, qc, _) = child.probe(&p);
+        p = nalgebra::center(&qp, &qc);
+    }
+    p
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -248,5 +266,23 @@ mod tests {
         assert_eq!(extreme(&pts, |_| true, &y), Some(pts[2]));
         assert_eq!(extreme(&pts, |p| p.y < 1.0, &Vector3::x()), Some(pts[1]));
         assert_eq!(extreme(&pts, |_| false, &y), None);
+    }
+
+    #[test]
+    fn a_point_beside_the_gap_settles_into_it_and_a_passing_point_stays() {
+        let parent = solid(Role::Skull, [0.0, 0.0, 0.0], [0.01, 0.01, 0.01]);
+        let child = solid(Role::Mandible, [0.012, 0.0, 0.0], [0.022, 0.01, 0.01]);
+        let (tol, reach) = (5e-3, 20e-3);
+        // 6 mm above the 2 mm gap: 6.1 mm from each, not between them.
+        let beside = Point::new(0.011, 0.016, 0.005);
+        assert!(!check_point("", &beside, &parent, &child, tol, reach).ok);
+        let p = settled(beside, &parent, &child, tol, reach);
+        let c = check_point("", &p, &parent, &child, tol, reach);
+        assert!(c.ok, "{c:?}");
+        assert!((c.parent_distance - 1e-3).abs() < 1e-9 && (c.child_distance - 1e-3).abs() < 1e-9);
+        // A point already in the gap is not moved.
+        let inside = Point::new(0.0105, 0.004, 0.005);
+        assert!(check_point("", &inside, &parent, &child, tol, reach).ok);
+        assert_eq!(settled(inside, &parent, &child, tol, reach), inside);
     }
 }
