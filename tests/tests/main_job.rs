@@ -416,17 +416,17 @@ fn default_pipeline_cleans_and_meshes_the_dirty_phantom_and_reruns_nothing() {
     let errors = std::fs::read_to_string(out.path().join("study/error_vs_runtime.csv")).unwrap();
     assert!(errors.contains("be-120hz-n0-direct-pruned"), "{errors}");
 
-    // A scene the runtime must fail: jaw-open under 20,000 m/s² of gravity, where a free
-    // skin vertex gains 333 m/s in the first step, beyond the runtime's 100 m/s speed limit
-    // (the trapezoidal rule used to serve here, but since the bake leaves out the loosely
-    // held fragments it no longer fails reliably). The pipeline still finishes with the
-    // report, which shows the failure, and exits with 3.
+    // A scene the runtime must fail: jaw-open under 2e6 m/s² of gravity, where the first
+    // step reaches about 6 km/s, beyond the runtime's 100 m/s speed limit (the trapezoidal
+    // rule used to serve here, then 2e4 m/s², until the bake left out the loosely held
+    // fragments and then tied the muscles' pieces together). The pipeline still finishes
+    // with the report, which shows the failure, and exits with 3.
     let crash = pipelines.path().join("crash");
     std::fs::create_dir_all(&crash).unwrap();
     let jaw = std::fs::read_to_string(workspace_root().join("pipelines/scenes/jaw-open.toml"))
         .unwrap()
-        .replacen("\nduration = ", "\ngravity = \"2e4 m/s2\"\nduration = ", 1);
-    assert!(jaw.contains("gravity = \"2e4 m/s2\""));
+        .replacen("\nduration = ", "\ngravity = \"2e6 m/s2\"\nduration = ", 1);
+    assert!(jaw.contains("gravity = \"2e6 m/s2\""));
     std::fs::write(crash.join("jaw-open.toml"), jaw).unwrap();
     let text = std::fs::read_to_string(quick_pipeline(pipelines.path(), 10, "", None)).unwrap();
     let root_jaw = format!(

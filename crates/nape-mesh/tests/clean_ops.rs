@@ -743,3 +743,40 @@ fn a_moebius_strip_reports_its_conflicting_edge() {
     assert_eq!(r.conflicting_edges, 1);
     assert!(!assess(&m).consistently_oriented);
 }
+
+#[test]
+fn a_decimation_that_crosses_itself_is_redone_with_a_larger_budget() {
+    // A torus taken to 30 triangles folds through itself (meshoptimizer alone: 4 crossing
+    // pairs, which the repairs do not remove); clean redoes the decimation with 15 % more
+    // faces until it does not cross.
+    let thin = torus(1.0, 0.3, 120, 60);
+    let target = DecimateTarget {
+        max_faces: Some(30),
+        max_error_m: None,
+    };
+    let mut alone = thin.clone();
+    decimate(&mut alone, &target);
+    assert!(count_self_intersections(&alone) > 0);
+    let profile = CleanProfile {
+        decimate: Some(target),
+        ..CleanProfile::default()
+    };
+    let (out, ops) = clean(&thin, &profile).unwrap();
+    assert_eq!(count_self_intersections(&out), 0);
+    let report = ops
+        .iter()
+        .find_map(|o| match o {
+            OperationReport::Decimate(r) => Some(r),
+            _ => None,
+        })
+        .expect("decimated");
+    assert!(report.crossing_retries >= 1, "{report:?}");
+    assert_eq!(report.crossings_after, 0);
+    assert!(
+        report.triangles_after > 40 && report.triangles_after <= 80,
+        "{report:?}"
+    );
+    // A sphere decimates without crossing: no retry.
+    let (_, ops) = clean(&uv_sphere(Point::origin(), 1.0, 24, 32), &profile).unwrap();
+    assert!(ops.iter().any(|o| matches!(o, OperationReport::Decimate(r) if r.crossing_retries == 0 && r.crossings_after == 0)));
+}

@@ -47,6 +47,11 @@ pub struct DecimateReport {
     pub closed: bool,
     /// Whether the result is still 2-manifold.
     pub manifold: bool,
+    /// Decimations redone with a 15 % larger face budget because the result crossed itself
+    /// (set by `clean`).
+    pub crossing_retries: usize,
+    /// Pairs of crossing triangles in the kept result, after its repairs (set by `clean`).
+    pub crossings_after: usize,
 }
 
 /// Simplifies `mesh` to `target` with meshoptimizer's edge-collapse simplifier (border

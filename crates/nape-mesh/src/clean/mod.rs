@@ -301,9 +301,35 @@ pub fn clean(
         repair_pass(&mut m, profile, &mut ops)?;
     }
     if let Some(target) = &profile.decimate {
-        ops.push(OperationReport::Decimate(decimate(&mut m, target)));
-        non_empty(&m, "decimate", "")?;
-        repair_pass(&mut m, profile, &mut ops)?;
+        // A face budget can make the edge collapses fold the surface through itself (the
+        // phantom's trapezius at resolution 6: 3 crossing pairs): then decimate again from the
+        // same input with a budget 15 % larger, up to four times, when the input did not cross
+        // itself already.
+        let input = m.clone();
+        let crossed_before = count_self_intersections(&input) > 0;
+        let mut target = target.clone();
+        let mut retries = 0;
+        loop {
+            let mut pass = Vec::new();
+            let mut report = decimate(&mut m, &target);
+            non_empty(&m, "decimate", "")?;
+            repair_pass(&mut m, profile, &mut pass)?;
+            let crossings = count_self_intersections(&m);
+            let budget = target
+                .max_faces
+                .filter(|_| crossings > 0 && !crossed_before);
+            if let (Some(faces), true) = (budget, retries < 4) {
+                retries += 1;
+                target.max_faces = Some(faces + faces.div_ceil(100) * 15);
+                m = input.clone();
+                continue;
+            }
+            report.crossing_retries = retries;
+            report.crossings_after = crossings;
+            ops.push(OperationReport::Decimate(report));
+            ops.extend(pass);
+            break;
+        }
     }
     if let Some(target) = &profile.remesh {
         ops.push(OperationReport::Remesh(remesh(&mut m, target)));
