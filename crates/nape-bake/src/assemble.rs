@@ -82,6 +82,7 @@ fn stored_surface(clean: &nape_mesh::SurfaceMesh, max_error: f64) -> nape_mesh::
         &nape_mesh::clean::DecimateTarget {
             max_faces: None,
             max_error_m: Some(max_error),
+            avoid_crossings: false,
         },
     );
     // A merged body (the skull's cranium and face, the base's eight bones) can come out with

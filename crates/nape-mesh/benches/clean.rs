@@ -82,6 +82,7 @@ fn benches(c: &mut Criterion) {
                 &DecimateTarget {
                     max_faces: Some(20_000),
                     max_error_m: None,
+                    avoid_crossings: false,
                 },
             )
         })

@@ -434,6 +434,7 @@ fn a_decimated_sphere_stays_closed() {
         &DecimateTarget {
             max_faces: Some(500),
             max_error_m: None,
+            avoid_crossings: false,
         },
     );
     assert!(r.triangles_after <= 500 && r.triangles_after > 300, "{r:?}");
@@ -450,6 +451,7 @@ fn a_decimated_sphere_stays_closed() {
         &DecimateTarget {
             max_faces: None,
             max_error_m: Some(1e-3),
+            avoid_crossings: false,
         },
     );
     assert!(
@@ -577,6 +579,7 @@ fn clean_with_clip_and_decimation_stays_watertight() {
         decimate: Some(DecimateTarget {
             max_faces: Some(800),
             max_error_m: None,
+            avoid_crossings: false,
         }),
         ..CleanProfile::default()
     };
@@ -753,6 +756,7 @@ fn a_decimation_that_crosses_itself_is_redone_with_a_larger_budget() {
     let target = DecimateTarget {
         max_faces: Some(30),
         max_error_m: None,
+        avoid_crossings: true,
     };
     let mut alone = thin.clone();
     decimate(&mut alone, &target);

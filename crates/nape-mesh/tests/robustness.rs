@@ -75,7 +75,7 @@ proptest! {
         clip(&mut c, &ClipRegion::Box { min_m: [0.005, -1.0, -1.0], max_m: [1.0, 0.015, 1.0] });
         check_ok(&c);
         let mut d = mesh.clone();
-        decimate(&mut d, &DecimateTarget { max_faces: Some(4), max_error_m: None });
+        decimate(&mut d, &DecimateTarget { max_faces: Some(4), max_error_m: None, avoid_crossings: false });
         check_ok(&d);
     }
 
@@ -86,7 +86,7 @@ proptest! {
             CleanProfile::default(),
             CleanProfile {
                 clip: Some(ClipRegion::HalfSpaces(vec![HalfSpace { point_m: [0.01, 0.01, 0.01], normal: [1.0, 1.0, 0.5] }])),
-                decimate: Some(DecimateTarget { max_faces: Some(6), max_error_m: Some(0.01) }),
+                decimate: Some(DecimateTarget { max_faces: Some(6), max_error_m: Some(0.01), avoid_crossings: false }),
                 keep_components: KeepComponents::All,
                 ..CleanProfile::default()
             },

@@ -306,6 +306,7 @@ pub fn decimate(tri: &SurfaceMesh, target: usize) -> Option<SurfaceMesh> {
         decimate: Some(nape_mesh::clean::DecimateTarget {
             max_faces: Some(target.max(4)),
             max_error_m: None,
+            avoid_crossings: false,
         }),
         ..nape_mesh::clean::CleanProfile::default()
     };

@@ -5,8 +5,8 @@
 //! The copy lives in the run's directory, so its paths are made absolute (every path key of
 //! the pipeline format: `[anatomy] dir`, `[clean] profile`, `[fit] landmarks`, `[volume]
 //! profile`, `[constraints] attachments` and `select`, `[bake] tables`); its `[sim] scenes`
-//! is emptied (the benchmark bakes and steps the one scene it needs), and the phantom's
-//! `resolution` can be replaced.
+//! is emptied and its `[study]` left out (the benchmark bakes and steps the one scene it
+//! needs), and the phantom's `resolution` can be replaced.
 
 use std::path::{Path, PathBuf};
 
@@ -23,7 +23,8 @@ const PATH_KEYS: [(&str, &str); 7] = [
     ("bake", "tables"),
 ];
 
-/// The text of a copy of the pipeline file `original`: paths absolute, no simulations, and
+/// The text of a copy of the pipeline file `original`: paths absolute, no simulations and no
+/// study, and
 /// `resolution` as the phantom's resolution when given (an error when the pipeline has no
 /// phantom).
 pub fn pipeline_copy(original: &Path, resolution: Option<u32>) -> Result<String, BenchError> {
@@ -70,9 +71,11 @@ pub fn pipeline_copy(original: &Path, resolution: Option<u32>) -> Result<String,
     if let Some(t) = sim.as_table_mut() {
         t.insert("scenes".into(), toml::Value::Array(Vec::new()));
     }
+    // A study steps the pipeline's scene bakes, which the emptied `[sim]` no longer makes.
+    doc.remove("study");
     let body = toml::to_string(&doc).map_err(|e| err(e.to_string()))?;
     Ok(format!(
-        "# Written by nape-bench from {}: paths made absolute, no simulations{}.\n{body}",
+        "# Written by nape-bench from {}: paths made absolute, no simulations, no study{}.\n{body}",
         original.display(),
         resolution.map_or(String::new(), |r| format!(", phantom resolution {r}"))
     ))
@@ -119,7 +122,7 @@ mod tests {
             &p,
             "[pipeline]\nname = \"t\"\n[anatomy]\nphantom = { resolution = 2, dirty = true }\n\
              [clean]\nprofile = \"profiles/x.toml\"\n[constraints]\nselect = [\"a.toml\", \"b.toml\"]\n\
-             [sim]\nscenes = [\"flexion\"]\nvtu_every = 10\n",
+             [sim]\nscenes = [\"flexion\"]\nvtu_every = 10\n[study]\nfile = \"studies/quick.toml\"\n",
         )
         .expect("write");
         let text = pipeline_copy(&p, Some(5)).expect("copy");
@@ -140,6 +143,7 @@ mod tests {
         assert_eq!(doc["anatomy"]["phantom"]["dirty"].as_bool(), Some(true));
         assert_eq!(doc["sim"]["scenes"].as_array().map(Vec::len), Some(0));
         assert_eq!(doc["sim"]["vtu_every"].as_integer(), Some(10));
+        assert!(!doc.contains_key("study"), "{text}");
     }
 
     #[test]

@@ -269,6 +269,7 @@ fn apply_flags(cli: &Cli, profile: &mut ProfileFile) -> Result<()> {
         p.decimate = Some(DecimateTarget {
             max_faces: cli.decimate_faces,
             max_error_m,
+            avoid_crossings: false,
         });
     }
     if let Some(l) = &cli.remesh {

@@ -173,7 +173,8 @@ mod tests {
             skull.decimate,
             Some(DecimateTarget {
                 max_faces: Some(2000),
-                max_error_m: None
+                max_error_m: None,
+                avoid_crossings: false
             })
         );
         assert_eq!(p.for_role(Role::C3).decimate, None);

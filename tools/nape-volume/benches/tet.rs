@@ -32,6 +32,7 @@ fn bench_tet(c: &mut Criterion) {
         decimate: Some(DecimateTarget {
             max_faces: Some(2300),
             max_error_m: None,
+            avoid_crossings: false,
         }),
         ..CleanProfile::default()
     };

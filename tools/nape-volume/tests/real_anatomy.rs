@@ -122,6 +122,7 @@ fn trapezius_neck(anatomy: &Path, out: &Path, max_faces: Option<usize>) -> PathB
         decimate: max_faces.map(|m| DecimateTarget {
             max_faces: Some(m),
             max_error_m: None,
+            avoid_crossings: false,
         }),
         ..CleanProfile::default()
     };

@@ -14,6 +14,11 @@ pub struct DecimateTarget {
     pub max_faces: Option<usize>,
     /// Largest allowed deviation from the input surface, in metres.
     pub max_error_m: Option<f64>,
+    /// When the result crosses itself (after `clean`'s repairs), redo the decimation from the
+    /// same input with a 15 % larger face budget, up to four times (`clean` only). For
+    /// surfaces that TetGen meshes, which refuses crossing surfaces; the extrusion does not
+    /// need it, and its element counts follow the exact triangles.
+    pub avoid_crossings: bool,
 }
 
 impl DecimateTarget {
@@ -50,7 +55,8 @@ pub struct DecimateReport {
     /// Decimations redone with a 15 % larger face budget because the result crossed itself
     /// (set by `clean`).
     pub crossing_retries: usize,
-    /// Pairs of crossing triangles in the kept result, after its repairs (set by `clean`).
+    /// Pairs of crossing triangles in the kept result, after its repairs (set by `clean` when
+    /// the target has `avoid_crossings`; 0 otherwise).
     pub crossings_after: usize,
 }
 

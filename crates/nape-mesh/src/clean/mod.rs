@@ -302,11 +302,11 @@ pub fn clean(
     }
     if let Some(target) = &profile.decimate {
         // A face budget can make the edge collapses fold the surface through itself (the
-        // phantom's trapezius at resolution 6: 3 crossing pairs): then decimate again from the
-        // same input with a budget 15 % larger, up to four times, when the input did not cross
-        // itself already.
+        // phantom's trapezius at resolution 6: 3 crossing pairs): with `avoid_crossings`,
+        // decimate again from the same input with a budget 15 % larger, up to four times, when
+        // the input did not cross itself already.
         let input = m.clone();
-        let crossed_before = count_self_intersections(&input) > 0;
+        let crossed_before = !target.avoid_crossings || count_self_intersections(&input) > 0;
         let mut target = target.clone();
         let mut retries = 0;
         loop {
@@ -314,7 +314,11 @@ pub fn clean(
             let mut report = decimate(&mut m, &target);
             non_empty(&m, "decimate", "")?;
             repair_pass(&mut m, profile, &mut pass)?;
-            let crossings = count_self_intersections(&m);
+            let crossings = if target.avoid_crossings {
+                count_self_intersections(&m)
+            } else {
+                0
+            };
             let budget = target
                 .max_faces
                 .filter(|_| crossings > 0 && !crossed_before);
