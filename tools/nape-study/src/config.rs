@@ -17,6 +17,8 @@ pub struct StudyFile {
     pub error: ErrorSection,
     /// The stability grid.
     pub stability: StabilitySection,
+    /// The mesh-resolution axis, if any.
+    pub mesh: Option<MeshSection>,
     /// Replacements under `--quick`.
     #[serde(default)]
     pub quick: QuickSection,
@@ -62,9 +64,55 @@ pub struct ErrorSection {
     /// `true`: the scene bake (pruned); `false`: the full model with the scene compiled
     /// against it.
     pub pruning: Vec<bool>,
+    /// Newton tolerances, m, of the settings with Newton iterations (default
+    /// [`DEFAULT_NEWTON_TOLERANCE`], the runtime's): each one is a setting of its own.
+    pub newton_tolerances: Option<Vec<f64>>,
+    /// Relative residuals at which the `stale` solver's GMRES stops (default
+    /// [`DEFAULT_SOLVER_TOLERANCE`]): each one is a setting of its own.
+    pub solver_tolerances: Option<Vec<f64>>,
     /// The reference run.
     #[serde(default)]
     pub reference: ReferenceSection,
+}
+
+/// The Newton tolerance of the sweep when the study file gives none, m (the runtime's
+/// default, `nape_runtime::Options::default().newton_tolerance`).
+pub const DEFAULT_NEWTON_TOLERANCE: f64 = 1e-7;
+
+/// The `stale` solver's GMRES tolerance (relative residual) when the study file gives none.
+pub const DEFAULT_SOLVER_TOLERANCE: f64 = 1e-8;
+
+/// `[mesh]`: the mesh-resolution axis. Every variant is the study's pipeline run again with
+/// its changes (a model of its own); each is stepped with the runtime's default setting at
+/// every rate, and compared with a reference run on the finest variant (most unknowns).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSection {
+    /// The scene (default: the first of `[error] scenes`), a name or a `*.toml` path.
+    pub scene: Option<String>,
+    /// Steps per second of the default setting's runs (default `[60]`).
+    #[serde(default = "default_mesh_rates")]
+    pub rates: Vec<u32>,
+    /// The variants besides the pipeline as it is (`base`).
+    pub variants: Vec<MeshVariantSpec>,
+}
+
+fn default_mesh_rates() -> Vec<u32> {
+    vec![60]
+}
+
+/// `[[mesh.variants]]`: one mesh resolution.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshVariantSpec {
+    /// Name in tables and files (letters, digits, `-`, `_`, `.`).
+    pub name: String,
+    /// The phantom's `resolution` (only for a pipeline with `[anatomy] phantom`).
+    pub phantom_resolution: Option<u32>,
+    /// A `nape-volume anatomy` profile, written as it is into the variant's profile file
+    /// (e.g. `role.trapezius.max_volume_m3`, `role.sternohyoid.target_elements`); it
+    /// replaces the pipeline's `[volume] profile`.
+    pub volume: Option<toml::Table>,
 }
 
 fn default_sample_rate() -> u32 {
@@ -124,6 +172,14 @@ pub struct QuickSection {
     pub solvers: Option<Vec<String>>,
     /// Pruning on/off.
     pub pruning: Option<Vec<bool>>,
+    /// Newton tolerances, m.
+    pub newton_tolerances: Option<Vec<f64>>,
+    /// GMRES tolerances of the `stale` solver.
+    pub solver_tolerances: Option<Vec<f64>>,
+    /// `false` leaves the mesh axis out.
+    pub mesh: Option<bool>,
+    /// Names of the mesh variants to keep (default: all).
+    pub mesh_variants: Option<Vec<String>>,
     /// Simulated time per stability case, s.
     pub stability_duration: Option<f64>,
 }
@@ -160,7 +216,8 @@ impl IntegratorChoice {
 pub enum SolverChoice {
     /// Numeric refactorization every solve.
     Direct,
-    /// A factor refreshed every 4 steps as GMRES preconditioner (tolerance 1e-8).
+    /// A factor refreshed every 4 steps as GMRES preconditioner (tolerance
+    /// [`DEFAULT_SOLVER_TOLERANCE`] unless the sweep gives others).
     Stale,
 }
 
@@ -173,17 +230,34 @@ impl SolverChoice {
         }
     }
 
-    /// The runtime's solver.
+    /// The runtime's solver (the `stale` one with GMRES to [`DEFAULT_SOLVER_TOLERANCE`]).
     pub fn runtime(self) -> nape_runtime::LinearSolver {
+        self.runtime_with(DEFAULT_SOLVER_TOLERANCE)
+    }
+
+    /// The runtime's solver, the `stale` one's GMRES stopping at relative residual
+    /// `tolerance` (the direct solve has none).
+    pub fn runtime_with(self, tolerance: f64) -> nape_runtime::LinearSolver {
         match self {
             SolverChoice::Direct => nape_runtime::LinearSolver::Direct,
             SolverChoice::Stale => nape_runtime::LinearSolver::StaleFactor {
                 refactor_every: 4,
                 max_iterations: 60,
-                tolerance: 1e-8,
+                tolerance,
             },
         }
     }
+}
+
+/// The mesh-resolution axis, resolved.
+#[derive(Clone, Debug)]
+pub struct MeshAxis {
+    /// `(name, file)` of its scene.
+    pub scene: (String, PathBuf),
+    /// Steps per second of the default setting's runs, increasing.
+    pub rates: Vec<u32>,
+    /// The variants besides `base`.
+    pub variants: Vec<MeshVariantSpec>,
 }
 
 /// A study ready to run: paths resolved, names checked, `--quick` applied.
@@ -213,6 +287,12 @@ pub struct Study {
     pub solvers: Vec<SolverChoice>,
     /// Pruning on/off.
     pub pruning: Vec<bool>,
+    /// Newton tolerances, m (of the settings with Newton iterations).
+    pub newton_tolerances: Vec<f64>,
+    /// GMRES tolerances of the `stale` solver.
+    pub solver_tolerances: Vec<f64>,
+    /// The mesh-resolution axis, if the study has one (and `--quick` kept it).
+    pub mesh: Option<MeshAxis>,
     /// The reference run.
     pub reference: ReferenceSection,
     /// Simulated time per stability case, s.
@@ -245,6 +325,7 @@ impl Study {
         let pipeline = base.join(&file.study.pipeline);
         let mut error = file.error;
         let mut stability_duration = file.stability.duration;
+        let mut mesh = file.mesh;
         if quick {
             let q = file.quick;
             error.scenes = q.scenes.unwrap_or(error.scenes);
@@ -253,24 +334,36 @@ impl Study {
             error.newton_iterations = q.newton_iterations.unwrap_or(error.newton_iterations);
             error.solvers = q.solvers.unwrap_or(error.solvers);
             error.pruning = q.pruning.unwrap_or(error.pruning);
+            error.newton_tolerances = q.newton_tolerances.or(error.newton_tolerances);
+            error.solver_tolerances = q.solver_tolerances.or(error.solver_tolerances);
+            if q.mesh == Some(false) {
+                mesh = None;
+            }
+            if let (Some(keep), Some(m)) = (&q.mesh_variants, mesh.as_mut()) {
+                for k in keep {
+                    if !m.variants.iter().any(|v| &v.name == k) {
+                        return Err(bad(format!(
+                            "[quick] mesh_variants names `{k}`, which is not a [[mesh.variants]] name"
+                        )));
+                    }
+                }
+                m.variants.retain(|v| keep.contains(&v.name));
+            }
             stability_duration = q.stability_duration.unwrap_or(stability_duration);
         }
         let scenes_dir = base.join("../scenes");
-        let scenes = error
-            .scenes
-            .iter()
-            .map(|s| {
-                if s.ends_with(".toml") {
-                    let p = base.join(s);
-                    let name = p
-                        .file_stem()
-                        .map_or_else(|| s.clone(), |n| n.to_string_lossy().into_owned());
-                    (name, p)
-                } else {
-                    (s.clone(), scenes_dir.join(format!("{s}.toml")))
-                }
-            })
-            .collect::<Vec<_>>();
+        let resolve = |s: &String| {
+            if s.ends_with(".toml") {
+                let p = base.join(s);
+                let name = p
+                    .file_stem()
+                    .map_or_else(|| s.clone(), |n| n.to_string_lossy().into_owned());
+                (name, p)
+            } else {
+                (s.clone(), scenes_dir.join(format!("{s}.toml")))
+            }
+        };
+        let scenes = error.scenes.iter().map(resolve).collect::<Vec<_>>();
         for (_, p) in &scenes {
             if !p.is_file() {
                 return Err(bad(format!("scene file {} does not exist", p.display())));
@@ -338,6 +431,92 @@ impl Study {
         if error.reference.divisor == 0 {
             return Err(bad("[error.reference] divisor must be positive".into()));
         }
+        let tolerances = |key: &str, given: Option<Vec<f64>>, default: f64| {
+            let v = given.unwrap_or_else(|| vec![default]);
+            if v.is_empty() {
+                return Err(bad(format!("[error] {key} is empty")));
+            }
+            if let Some(t) = v.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
+                return Err(bad(format!("[error] {key}: {t} must be > 0")));
+            }
+            let mut v = v;
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            Ok(v)
+        };
+        let newton_tolerances = tolerances(
+            "newton_tolerances",
+            error.newton_tolerances,
+            DEFAULT_NEWTON_TOLERANCE,
+        )?;
+        let solver_tolerances = tolerances(
+            "solver_tolerances",
+            error.solver_tolerances,
+            DEFAULT_SOLVER_TOLERANCE,
+        )?;
+        let mesh = match mesh {
+            None => None,
+            Some(m) => {
+                let scene = match &m.scene {
+                    Some(s) => resolve(s),
+                    None => scenes[0].clone(),
+                };
+                if !scene.1.is_file() {
+                    return Err(bad(format!(
+                        "[mesh] scene file {} does not exist",
+                        scene.1.display()
+                    )));
+                }
+                let mut rates = m.rates.clone();
+                if rates.is_empty() {
+                    return Err(bad("[mesh] rates is empty".into()));
+                }
+                // The sweep's common sample times (`common_sample_rate`): every mesh run
+                // must step onto each of them.
+                let common = error.rates.first().map_or(s, |&r| r.min(s));
+                for &r in &rates {
+                    if r == 0 || !r.is_multiple_of(common) {
+                        return Err(bad(format!(
+                            "[mesh] rate {r} must be a multiple of the common sample rate {common} \
+                             (the smaller of sample_rate and the coarsest [error] rate)"
+                        )));
+                    }
+                }
+                rates.sort_unstable();
+                rates.dedup();
+                let mut names: Vec<&str> = vec!["base"];
+                for v in &m.variants {
+                    let ok = !v.name.is_empty()
+                        && v.name
+                            .chars()
+                            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+                    if !ok {
+                        return Err(bad(format!(
+                            "[[mesh.variants]] name `{}`: use letters, digits, `-`, `_`, `.`",
+                            v.name
+                        )));
+                    }
+                    if names.contains(&v.name.as_str()) {
+                        return Err(bad(format!(
+                            "[[mesh.variants]] name `{}` is used twice (`base` is the pipeline as it is)",
+                            v.name
+                        )));
+                    }
+                    names.push(&v.name);
+                    if v.phantom_resolution.is_none() && v.volume.is_none() {
+                        return Err(bad(format!(
+                            "[[mesh.variants]] `{}` changes nothing: give phantom_resolution or volume",
+                            v.name
+                        )));
+                    }
+                }
+                Some(MeshAxis {
+                    scene,
+                    rates,
+                    variants: m.variants,
+                })
+            }
+        };
         Ok(Study {
             path: path.to_path_buf(),
             name: file.study.name,
@@ -351,6 +530,9 @@ impl Study {
             newton_iterations: error.newton_iterations,
             solvers,
             pruning: error.pruning,
+            newton_tolerances,
+            solver_tolerances,
+            mesh,
             reference: error.reference,
             stability_duration,
             energy_bound: file.stability.energy_bound,

@@ -46,38 +46,71 @@ fn machine() -> String {
     format!("{cores} cores, load average {load} when the study started")
 }
 
-/// Runs the study's pipeline and bakes each scene from its artifacts.
+/// The models of a study run from its pipeline: every scene's, and the mesh axis's
+/// variants of its scene (`base` first).
+struct Baked {
+    scenes: Vec<models::SceneModels>,
+    mesh: Vec<(String, nape_format::Model)>,
+}
+
+/// Runs the study's pipeline (through the bake, `<OUT>/pipeline.toml`) and bakes each scene
+/// from its artifacts; then, for the mesh axis, each variant's pipeline
+/// (`<OUT>/mesh/<variant>/pipeline.toml`) and its scene bake.
 fn bake_models(
     study: &Study,
     args: &Args,
     progress: &indicatif::MultiProgress,
-) -> Result<Vec<models::SceneModels>, StudyError> {
+) -> Result<Baked, StudyError> {
     let spinner = progress.add(indicatif::ProgressBar::new_spinner());
     spinner.set_message(format!("nape run {}", study.pipeline.display()));
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    let pipeline = models::derived_pipeline(&study.pipeline, None, &args.out)?;
     let artifacts = models::run_pipeline(
-        &study.pipeline,
+        &pipeline,
         &args.out.join("pipeline"),
         args.anatomy.as_deref(),
     )?;
     spinner.set_message("baking");
     let full = if study.pruning.contains(&false) {
-        Some(models::bake_full(&study.pipeline, &artifacts)?)
+        Some(models::bake_full(&pipeline, &artifacts)?)
     } else {
         None
     };
     let mut scene_models = Vec::new();
     for (name, file) in &study.scenes {
         scene_models.push(models::bake_scene(
-            &study.pipeline,
+            &pipeline,
             &artifacts,
             name,
             file,
             full.as_ref(),
         )?);
     }
+    let mut mesh = Vec::new();
+    if let Some(axis) = &study.mesh {
+        let (scene, file) = &axis.scene;
+        let base = match scene_models.iter().find(|m| &m.scene == scene) {
+            Some(m) => m.pruned.clone(),
+            None => models::bake_scene(&pipeline, &artifacts, scene, file, None)?.pruned,
+        };
+        mesh.push(("base".to_string(), base));
+        for v in &axis.variants {
+            let dir = args.out.join("mesh").join(&v.name);
+            spinner.set_message(format!("nape run (mesh variant {})", v.name));
+            let p = models::derived_pipeline(&study.pipeline, Some(v), &dir)?;
+            let a = models::run_pipeline(&p, &dir.join("pipeline"), args.anatomy.as_deref())?;
+            spinner.set_message(format!("baking (mesh variant {})", v.name));
+            mesh.push((
+                v.name.clone(),
+                models::bake_scene(&p, &a, scene, file, None)?.pruned,
+            ));
+        }
+    }
     spinner.finish_and_clear();
-    Ok(scene_models)
+    Ok(Baked {
+        scenes: scene_models,
+        mesh,
+    })
 }
 
 fn run(args: &Args) -> Result<bool, StudyError> {
@@ -95,8 +128,22 @@ fn run(args: &Args) -> Result<bool, StudyError> {
     }
     let study = Study::load(&args.study, args.quick)?;
     let progress = indicatif::MultiProgress::new();
-    let scene_models = match &args.artifacts {
-        Some(dir) => models::from_artifacts(&study, dir)?,
+    let Baked {
+        scenes: scene_models,
+        mesh,
+    } = match &args.artifacts {
+        Some(dir) => {
+            if study.mesh.is_some() {
+                eprintln!(
+                    "nape-study: --artifacts: the mesh axis needs a pipeline run per variant; \
+                     left out"
+                );
+            }
+            Baked {
+                scenes: models::from_artifacts(&study, dir)?,
+                mesh: Vec::new(),
+            }
+        }
         None => bake_models(&study, args, &progress)?,
     };
     std::fs::create_dir_all(&args.out).map_err(|e| StudyError::Output {
@@ -104,14 +151,20 @@ fn run(args: &Args) -> Result<bool, StudyError> {
         message: e.to_string(),
     })?;
     let mut rows = Vec::new();
+    let mut references = Vec::new();
     for m in &scene_models {
-        rows.extend(sweep::run_scene(
-            &study,
-            &m.scene,
-            &m.pruned,
-            m.full.as_ref(),
-            &progress,
-        )?);
+        let (r, reference) =
+            sweep::run_scene(&study, &m.scene, &m.pruned, m.full.as_ref(), &progress)?;
+        rows.extend(r);
+        references.push((m.scene.clone(), reference));
+    }
+    if let (Some(axis), false) = (&study.mesh, mesh.is_empty()) {
+        let scene = &axis.scene.0;
+        let reused = references
+            .iter()
+            .find(|(s, _)| s == scene)
+            .and_then(|(_, r)| r.as_ref());
+        rows.extend(sweep::run_mesh(&study, scene, &mesh, reused, &progress)?);
     }
     let base = &scene_models
         .first()

@@ -10,7 +10,7 @@ use std::process::Command;
 use nape_format::Model;
 
 use crate::StudyError;
-use crate::config::Study;
+use crate::config::{MeshVariantSpec, Study};
 
 /// The `nape` tool: next to this executable (or one directory up, for test binaries in
 /// `deps/`), else `nape` on the `PATH`.
@@ -145,4 +145,109 @@ pub fn from_artifacts(study: &Study, out: &Path) -> Result<Vec<SceneModels>, Stu
         });
     }
     Ok(models)
+}
+
+/// Keys of a pipeline file that hold paths relative to it: `(table, key)`; `select` is a list.
+const PATH_KEYS: [(&str, &str); 7] = [
+    ("anatomy", "dir"),
+    ("clean", "profile"),
+    ("fit", "landmarks"),
+    ("volume", "profile"),
+    ("constraints", "attachments"),
+    ("constraints", "select"),
+    ("bake", "tables"),
+];
+
+/// Writes `<dir>/pipeline.toml`: the pipeline file `base` through the bake (its `[sim]` and
+/// `[study]` left out: the study steps the models itself), its relative paths made absolute,
+/// and, for a mesh variant, the phantom's resolution and the volume profile replaced (the
+/// profile written to `<dir>/volume-profile.toml`). Returns the file written.
+pub fn derived_pipeline(
+    base: &Path,
+    variant: Option<&MeshVariantSpec>,
+    dir: &Path,
+) -> Result<PathBuf, StudyError> {
+    let bad = |message: String| StudyError::Pipeline {
+        path: base.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(base).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let base_dir = std::path::absolute(base.parent().unwrap_or(Path::new(".")))
+        .map_err(|e| bad(format!("cannot resolve its directory: {e}")))?;
+    let absolute = |v: &mut toml::Value| {
+        if let toml::Value::String(p) = v
+            && Path::new(p.as_str()).is_relative()
+        {
+            *p = base_dir.join(p.as_str()).to_string_lossy().into_owned();
+        }
+    };
+    for (section, key) in PATH_KEYS {
+        let Some(toml::Value::Table(t)) = table.get_mut(section) else {
+            continue;
+        };
+        match t.get_mut(key) {
+            Some(toml::Value::Array(list)) => list.iter_mut().for_each(absolute),
+            Some(v) => absolute(v),
+            None => {}
+        }
+    }
+    table.remove("sim");
+    table.remove("study");
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::Output {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    if let Some(v) = variant {
+        if let Some(toml::Value::Table(meta)) = table.get_mut("pipeline") {
+            let name = meta
+                .get("name")
+                .and_then(toml::Value::as_str)
+                .unwrap_or("pipeline")
+                .to_string();
+            meta.insert("name".into(), format!("{name}-mesh-{}", v.name).into());
+        }
+        if let Some(r) = v.phantom_resolution {
+            let phantom = table
+                .get_mut("anatomy")
+                .and_then(|a| a.get_mut("phantom"))
+                .and_then(toml::Value::as_table_mut)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "mesh variant `{}` sets phantom_resolution, but the pipeline has no \
+                         [anatomy] phantom",
+                        v.name
+                    ))
+                })?;
+            phantom.insert("resolution".into(), i64::from(r).into());
+        }
+        if let Some(profile) = &v.volume {
+            let file = std::path::absolute(dir.join("volume-profile.toml")).map_err(|e| {
+                StudyError::Output {
+                    path: dir.join("volume-profile.toml"),
+                    message: e.to_string(),
+                }
+            })?;
+            let body = toml::to_string(profile).map_err(|e| StudyError::Output {
+                path: file.clone(),
+                message: e.to_string(),
+            })?;
+            crate::output::write_atomically(&file, body.as_bytes())?;
+            let volume = table
+                .entry("volume")
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(t) = volume {
+                t.insert("profile".into(), file.to_string_lossy().into_owned().into());
+            }
+        }
+    }
+    let out = dir.join("pipeline.toml");
+    let body = format!(
+        "# Written by nape-study from {} (docs/study.md): through the bake{}.\n{}",
+        base.display(),
+        variant.map_or_else(String::new, |v| format!(", mesh variant `{}`", v.name)),
+        toml::to_string(&table).map_err(|e| bad(e.to_string()))?
+    );
+    crate::output::write_atomically(&out, body.as_bytes())?;
+    Ok(out)
 }

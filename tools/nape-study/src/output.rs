@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::StudyError;
-use crate::config::{IntegratorChoice, Study};
+use crate::config::{IntegratorChoice, SolverChoice, Study};
 use crate::stability::{Outcome, Verdict};
 use crate::sweep::Row;
 
@@ -35,6 +35,15 @@ pub const ERROR_COLUMNS: &[&str] = &[
     "skin_vertices_compared",
     "fe_bodies_compared",
     "on_front",
+    "newton_tolerance",
+    "solver_tolerance",
+    "solves",
+    "mesh",
+    "mesh_axis",
+    "unknowns",
+    "elements",
+    "factor_entries",
+    "skin_interpolated",
 ];
 
 /// The columns of `stability.csv`, in order.
@@ -95,12 +104,12 @@ pub fn error_csv(rows: &[Row]) -> String {
         let cells = [
             r.scene.clone(),
             if r.reference {
-                format!("reference-{}", s.label())
+                format!("reference-{}", r.label())
             } else {
-                s.label()
+                r.label()
             },
             r.reference.to_string(),
-            s.is_default().to_string(),
+            r.is_default().to_string(),
             s.pruned.to_string(),
             format!("{}", 1.0 / f64::from(s.rate)),
             s.integrator.name().to_string(),
@@ -120,6 +129,23 @@ pub fn error_csv(rows: &[Row]) -> String {
             r.compared.0.to_string(),
             r.compared.1.to_string(),
             r.on_front.to_string(),
+            if s.newton_iterations > 0 {
+                format!("{}", s.newton_tolerance)
+            } else {
+                String::new()
+            },
+            if s.solver == SolverChoice::Stale {
+                format!("{}", s.solver_tolerance)
+            } else {
+                String::new()
+            },
+            r.solves.to_string(),
+            r.mesh.clone(),
+            r.mesh_axis.to_string(),
+            r.size.unknowns.to_string(),
+            r.size.elements.to_string(),
+            r.size.factor_entries.to_string(),
+            r.skin_interpolated.to_string(),
         ];
         let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
         out.push_str(&line.join(","));
@@ -177,14 +203,18 @@ pub fn pareto_png(scene: &str, rows: &[Row]) -> Result<Vec<u8>, String> {
                 rms_skin_mm: rms.max(1e-6),
                 integrator: r.setting.integrator.name().to_string(),
                 on_front: r.on_front,
-                default: r.setting.is_default(),
+                default: r.is_default(),
             })
         })
         .collect();
     if points.is_empty() {
         return Err(format!("scene {scene}: no completed setting to plot"));
     }
-    let title = format!("{scene}: RMS skin error against run time");
+    let title = if rows.iter().any(|r| r.mesh_axis) {
+        format!("{scene}: mesh variants, RMS skin error against run time")
+    } else {
+        format!("{scene}: RMS skin error against run time")
+    };
     nape_report::figures::error_plot(&title, &points, 900, 600)
         .map_err(|e| e.to_string())?
         .encode_png()
@@ -198,19 +228,30 @@ fn num(v: Option<f64>) -> String {
 /// The error table of one scene in Markdown.
 fn error_table(rows: &[&Row]) -> String {
     let mut s = String::from(
-        "| setting | dt | integrator | Newton | solver | pruned | RMS skin mm | max skin mm | RMS FE mm | rel. skin | wall ms/sim s | CPU ms/sim s | front | failure |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| setting | dt | integrator | Newton | Newton tol. m | solver | GMRES tol. | solves | pruned | RMS skin mm | max skin mm | RMS FE mm | rel. skin | wall ms/sim s | CPU ms/sim s | front | failure |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let st = &r.setting;
         let _ = writeln!(
             s,
-            "| {}{} | 1/{} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {} | {} | {} |",
+            "| {}{} | 1/{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {} | {} | {} |",
             if r.reference { "reference " } else { "" },
             st.label(),
             st.rate,
             st.integrator.name(),
             st.newton_iterations,
+            if st.newton_iterations > 0 {
+                format!("{:e}", st.newton_tolerance)
+            } else {
+                "—".into()
+            },
             st.solver.name(),
+            if st.solver == SolverChoice::Stale {
+                format!("{:e}", st.solver_tolerance)
+            } else {
+                "—".into()
+            },
+            r.solves,
             st.pruned,
             num(r.skin_mm.map(|e| e.0)),
             num(r.skin_mm.map(|e| e.1)),
@@ -228,7 +269,7 @@ fn error_table(rows: &[&Row]) -> String {
 
 /// What the summary says about the default setting of one scene.
 fn default_verdict(rows: &[&Row]) -> String {
-    let Some(d) = rows.iter().find(|r| r.setting.is_default()) else {
+    let Some(d) = rows.iter().find(|r| r.is_default()) else {
         return "The sweep does not include the default setting (backward Euler, 1/60 s, one \
                 linearized solve, direct, pruned)."
             .into();
@@ -283,6 +324,63 @@ fn default_verdict(rows: &[&Row]) -> String {
     s
 }
 
+/// The mesh axis in the summary: one row per variant and rate, with the model's size.
+fn mesh_section(scene: &str, rows: &[&Row]) -> String {
+    let reference = rows.iter().find(|r| r.reference);
+    let finest = reference.map_or("base", |r| r.mesh.as_str());
+    let mut s = format!(
+        "## Mesh resolution ({scene})\n\n![mesh variants](mesh_{scene}.png)\n\nEvery variant is \
+         the study's pipeline run again with its mesh settings (a model of its own), stepped with \
+         the runtime's default setting (backward Euler, one linearized solve, direct, scene bake) \
+         and compared with the reference run ({}) on the finest variant, `{finest}` (most \
+         unknowns){}. A skin vertex whose rest position is not one of the finest skin's is compared \
+         through the reference's displacement interpolated at its closest rest point \
+         (barycentric); FE nodes are compared only where a body has the same mesh.\n\n",
+        reference.map_or_else(
+            || "the settings sweep's".to_string(),
+            |r| format!("`{}`", r.setting.label())
+        ),
+        if reference.is_none() {
+            ", the same run as the settings sweep's reference"
+        } else {
+            ""
+        }
+    );
+    s.push_str(
+        "| mesh | dt | unknowns | elements | factor entries | skin compared (interpolated) | RMS skin mm | max skin mm | RMS FE mm | rel. skin | CPU ms/sim s | wall ms/sim s | CPU steps/s | front | failure |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let st = &r.setting;
+        let _ = writeln!(
+            s,
+            "| {}{} | 1/{} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.0} | {} | {} | {} |",
+            if r.reference { "reference " } else { "" },
+            r.mesh,
+            st.rate,
+            r.size.unknowns,
+            r.size.elements,
+            r.size.factor_entries,
+            r.compared.0,
+            r.skin_interpolated,
+            num(r.skin_mm.map(|e| e.0)),
+            num(r.skin_mm.map(|e| e.1)),
+            num(r.fe_mm.map(|e| e.0)),
+            num(r.relative_skin),
+            r.cpu_ms_per_sim_s
+                .map_or_else(|| "—".into(), |c| format!("{c:.0}")),
+            r.wall_ms_per_sim_s,
+            r.cpu_ms_per_sim_s.filter(|c| *c > 0.0).map_or_else(
+                || "—".into(),
+                |c| format!("{:.0}", f64::from(st.rate) * 1e3 / c)
+            ),
+            if r.on_front { "**yes**" } else { "" },
+            r.failure.as_deref().unwrap_or(""),
+        );
+    }
+    s.push('\n');
+    s
+}
+
 /// `summary.md`.
 pub fn summary(
     study: &Study,
@@ -306,10 +404,17 @@ pub fn summary(
         study.duration
     );
     s.push_str("## Error against run time\n\n");
-    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    let mut scenes: Vec<&str> = rows
+        .iter()
+        .filter(|r| !r.mesh_axis)
+        .map(|r| r.scene.as_str())
+        .collect();
     scenes.dedup();
     for scene in scenes {
-        let sr: Vec<&Row> = rows.iter().filter(|r| r.scene == scene).collect();
+        let sr: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.scene == scene && !r.mesh_axis)
+            .collect();
         let _ = writeln!(
             s,
             "### {scene}\n\n![Pareto plot](pareto_{scene}.png)\n\n{}\n\nOn the front: {}.\n\n{}",
@@ -321,6 +426,10 @@ pub fn summary(
                 .join(", "),
             error_table(&sr)
         );
+    }
+    let mesh: Vec<&Row> = rows.iter().filter(|r| r.mesh_axis).collect();
+    if let Some(first) = mesh.first() {
+        s.push_str(&mesh_section(&first.scene, &mesh));
     }
     s.push_str("## Stability\n\n");
     let count = |i: IntegratorChoice, v: Verdict| {
@@ -413,15 +522,27 @@ pub fn write_all(
     };
     put("error_vs_runtime.csv".into(), error_csv(rows).as_bytes())?;
     put("stability.csv".into(), stability_csv(outcomes).as_bytes())?;
-    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
-    scenes.dedup();
-    for scene in scenes {
-        let sr: Vec<Row> = rows.iter().filter(|r| r.scene == scene).cloned().collect();
+    let mut plots: Vec<(&str, bool)> = rows
+        .iter()
+        .map(|r| (r.scene.as_str(), r.mesh_axis))
+        .collect();
+    plots.dedup();
+    for (scene, mesh) in plots {
+        let sr: Vec<Row> = rows
+            .iter()
+            .filter(|r| r.scene == scene && r.mesh_axis == mesh)
+            .cloned()
+            .collect();
+        let name = if mesh {
+            format!("mesh_{scene}.png")
+        } else {
+            format!("pareto_{scene}.png")
+        };
         let png = pareto_png(scene, &sr).map_err(|message| StudyError::Output {
-            path: out.join(format!("pareto_{scene}.png")),
+            path: out.join(&name),
             message,
         })?;
-        put(format!("pareto_{scene}.png"), &png)?;
+        put(name, &png)?;
     }
     put(
         "summary.md".into(),
