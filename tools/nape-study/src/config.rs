@@ -109,10 +109,14 @@ pub struct MeshVariantSpec {
     pub name: String,
     /// The phantom's `resolution` (only for a pipeline with `[anatomy] phantom`).
     pub phantom_resolution: Option<u32>,
-    /// A `nape-volume anatomy` profile, written as it is into the variant's profile file
-    /// (e.g. `role.trapezius.max_volume_m3`, `role.sternohyoid.target_elements`); it
-    /// replaces the pipeline's `[volume] profile`.
+    /// Changes to the `nape-volume anatomy` profile (e.g. `role.trapezius.max_volume_m3`,
+    /// `role.sternohyoid.target_elements`), merged over the pipeline's `[volume] profile`
+    /// (none: the paper's settings) into the variant's own profile file.
     pub volume: Option<toml::Table>,
+    /// Changes to the `nape-clean` profile (e.g. `role.trapezius.remesh.edge_length_m`),
+    /// merged over the pipeline's `[clean] profile` the same way. The clean stage is upstream
+    /// of the skin fit, so the skin may differ (it is then compared by closest point).
+    pub clean: Option<toml::Table>,
 }
 
 fn default_sample_rate() -> u32 {
@@ -503,9 +507,9 @@ impl Study {
                         )));
                     }
                     names.push(&v.name);
-                    if v.phantom_resolution.is_none() && v.volume.is_none() {
+                    if v.phantom_resolution.is_none() && v.volume.is_none() && v.clean.is_none() {
                         return Err(bad(format!(
-                            "[[mesh.variants]] `{}` changes nothing: give phantom_resolution or volume",
+                            "[[mesh.variants]] `{}` changes nothing: give phantom_resolution, volume or clean",
                             v.name
                         )));
                     }

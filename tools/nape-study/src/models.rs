@@ -221,23 +221,9 @@ pub fn derived_pipeline(
                 })?;
             phantom.insert("resolution".into(), i64::from(r).into());
         }
-        if let Some(profile) = &v.volume {
-            let file = std::path::absolute(dir.join("volume-profile.toml")).map_err(|e| {
-                StudyError::Output {
-                    path: dir.join("volume-profile.toml"),
-                    message: e.to_string(),
-                }
-            })?;
-            let body = toml::to_string(profile).map_err(|e| StudyError::Output {
-                path: file.clone(),
-                message: e.to_string(),
-            })?;
-            crate::output::write_atomically(&file, body.as_bytes())?;
-            let volume = table
-                .entry("volume")
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            if let toml::Value::Table(t) = volume {
-                t.insert("profile".into(), file.to_string_lossy().into_owned().into());
+        for (stage, changes) in [("clean", &v.clean), ("volume", &v.volume)] {
+            if let Some(changes) = changes {
+                set_profile(&mut table, stage, changes, dir)?;
             }
         }
     }
@@ -250,4 +236,56 @@ pub fn derived_pipeline(
     );
     crate::output::write_atomically(&out, body.as_bytes())?;
     Ok(out)
+}
+
+/// Merges `changes` over the profile of `[<stage>] profile` (already absolute; none: an
+/// empty one), writes the result to `<dir>/<stage>-profile.toml` and points the stage at it.
+fn set_profile(
+    table: &mut toml::Table,
+    stage: &str,
+    changes: &toml::Table,
+    dir: &Path,
+) -> Result<(), StudyError> {
+    let file = dir.join(format!("{stage}-profile.toml"));
+    let out_err = |message: String| StudyError::Output {
+        path: file.clone(),
+        message,
+    };
+    let section = table
+        .entry(stage)
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let toml::Value::Table(section) = section else {
+        return Err(out_err(format!("the pipeline's [{stage}] is not a table")));
+    };
+    let mut profile = match section.get("profile").and_then(toml::Value::as_str) {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| StudyError::Pipeline {
+                path: PathBuf::from(p),
+                message: format!("cannot read the {stage} profile: {e}"),
+            })?;
+            toml::from_str::<toml::Table>(&text).map_err(|e| StudyError::Pipeline {
+                path: PathBuf::from(p),
+                message: e.to_string(),
+            })?
+        }
+        None => toml::Table::new(),
+    };
+    merge(&mut profile, changes);
+    let body = toml::to_string(&profile).map_err(|e| out_err(e.to_string()))?;
+    crate::output::write_atomically(&file, body.as_bytes())?;
+    let abs = std::path::absolute(&file).map_err(|e| out_err(e.to_string()))?;
+    section.insert("profile".into(), abs.to_string_lossy().into_owned().into());
+    Ok(())
+}
+
+/// Merges `over` into `base`: tables key by key (recursively), any other value replaced.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
 }
