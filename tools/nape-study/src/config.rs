@@ -582,4 +582,97 @@ mod tests {
         let msg = err.to_string();
         assert!(msg.contains("odd.toml") && msg.contains("rate 45"), "{msg}");
     }
+
+    fn with_mesh(extra: &str) -> Result<Study, StudyError> {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let text = std::fs::read_to_string(quick_toml())
+            .expect("quick.toml")
+            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
+            .replace("[stability]", &format!("{extra}\n[stability]"));
+        let study = dir.path().join("mesh.toml");
+        std::fs::write(&study, text).expect("write");
+        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+        Study::load(&study, false)
+    }
+
+    #[test]
+    fn tolerances_default_sort_and_reject_nonpositive() {
+        let full = Study::load(&quick_toml(), false).expect("quick.toml loads");
+        assert_eq!(full.newton_tolerances, [1e-7, 1e-5]);
+        assert_eq!(full.solver_tolerances, [1e-8, 1e-5]);
+        let quick = Study::load(&quick_toml(), true).expect("quick");
+        assert_eq!(quick.newton_tolerances, [1e-7, 1.0]);
+        let names: Vec<&str> = quick
+            .mesh
+            .as_ref()
+            .expect("mesh axis")
+            .variants
+            .iter()
+            .map(|v| v.name.as_str())
+            .collect();
+        assert_eq!(names, ["res1"]);
+        let dir = tempfile::tempdir().expect("temp dir");
+        let text = std::fs::read_to_string(quick_toml())
+            .expect("quick.toml")
+            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
+            .replace(
+                "newton_tolerances = [1e-7, 1e-5]",
+                "newton_tolerances = [1e-7, 0.0]",
+            );
+        let study = dir.path().join("tol.toml");
+        std::fs::write(&study, text).expect("write");
+        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+        let msg = Study::load(&study, false).expect_err("0 m").to_string();
+        assert!(
+            msg.contains("tol.toml") && msg.contains("newton_tolerances"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn bad_mesh_variants_are_refused_with_the_file_named() {
+        // quick.toml already has a [mesh]: a second one is a TOML error naming the file.
+        let msg = with_mesh("[mesh]\nvariants = []")
+            .expect_err("two [mesh]")
+            .to_string();
+        assert!(msg.contains("mesh.toml"), "{msg}");
+        let strip = |extra: &str| {
+            let dir = tempfile::tempdir().expect("temp dir");
+            let text = std::fs::read_to_string(quick_toml()).expect("quick.toml");
+            let head = &text[..text.find("[mesh]").expect("a [mesh] section")];
+            let tail = &text[text.find("[stability]").expect("[stability]")..];
+            let text = format!("{head}{extra}\n{tail}")
+                .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+                .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
+                .replace("mesh_variants = [\"res1\"]", "");
+            let study = dir.path().join("mesh.toml");
+            std::fs::write(&study, text).expect("write");
+            std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+            Study::load(&study, false)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        };
+        let nothing = strip("[mesh]\n[[mesh.variants]]\nname = \"same\"").expect_err("no change");
+        assert!(
+            nothing.contains("mesh.toml") && nothing.contains("changes nothing"),
+            "{nothing}"
+        );
+        let base = strip("[mesh]\n[[mesh.variants]]\nname = \"base\"\nphantom_resolution = 1")
+            .expect_err("base is taken");
+        assert!(base.contains("used twice"), "{base}");
+        let rate =
+            strip("[mesh]\nrates = [45]\n[[mesh.variants]]\nname = \"r\"\nphantom_resolution = 1")
+                .expect_err("45 is off the sample grid");
+        assert!(rate.contains("rate 45"), "{rate}");
+        let field = strip("[mesh]\n[[mesh.variants]]\nname = \"r\"\nresolution = 1")
+            .expect_err("unknown field");
+        assert!(
+            field.contains("mesh.toml") && field.contains("resolution"),
+            "{field}"
+        );
+        strip("[mesh]\n[[mesh.variants]]\nname = \"r1.b_c-d\"\nphantom_resolution = 1")
+            .expect("a good variant");
+    }
 }

@@ -289,3 +289,76 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn variant(text: &str) -> MeshVariantSpec {
+        toml::from_str(text).expect("variant")
+    }
+
+    #[test]
+    fn a_derived_pipeline_keeps_its_paths_and_applies_the_variant() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let v = variant(
+            "name = \"v\"\nphantom_resolution = 1\n[volume.role.sternohyoid]\ntarget_elements = 45\n\
+             [clean.role.trapezius]\nclip = { half_spaces = [] }\n",
+        );
+        let p =
+            derived_pipeline(&root.join("default.toml"), Some(&v), dir.path()).expect("derived");
+        let t: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&p).expect("read")).expect("toml");
+        assert!(!t.contains_key("sim") && !t.contains_key("study"));
+        assert_eq!(t["pipeline"]["name"].as_str(), Some("default-mesh-v"));
+        assert_eq!(t["anatomy"]["phantom"]["resolution"].as_integer(), Some(1));
+        assert_eq!(t["anatomy"]["phantom"]["seed"].as_integer(), Some(0));
+        // The clean profile: the pipeline's phantom.toml with the change merged over it.
+        let clean = Path::new(t["clean"]["profile"].as_str().expect("clean profile")).to_path_buf();
+        assert!(clean.is_absolute() && clean.is_file());
+        let merged: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&clean).expect("read")).expect("toml");
+        let original: toml::Table = toml::from_str(
+            &std::fs::read_to_string(root.join("profiles/phantom.toml")).expect("read"),
+        )
+        .expect("toml");
+        for k in original.keys().filter(|k| *k != "role") {
+            assert_eq!(merged.get(k), original.get(k), "{k}");
+        }
+        assert!(merged["role"]["trapezius"].get("clip").is_some());
+        assert_eq!(
+            merged["role"]["trapezius"].get("decimate"),
+            original["role"]["trapezius"].get("decimate"),
+            "the pipeline's own settings stay"
+        );
+        let volume = t["volume"]["profile"].as_str().expect("volume profile");
+        let vt: toml::Table =
+            toml::from_str(&std::fs::read_to_string(volume).expect("read")).expect("toml");
+        assert_eq!(
+            vt["role"]["sternohyoid"]["target_elements"].as_integer(),
+            Some(45)
+        );
+        // Without a variant: the same pipeline through the bake, paths absolute.
+        let base = derived_pipeline(&root.join("default.toml"), None, &dir.path().join("b"))
+            .expect("base");
+        let t: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&base).expect("read")).expect("toml");
+        assert_eq!(t["pipeline"]["name"].as_str(), Some("default"));
+        assert!(Path::new(t["clean"]["profile"].as_str().expect("profile")).is_file());
+    }
+
+    #[test]
+    fn phantom_resolution_needs_a_phantom() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let v = variant("name = \"v\"\nphantom_resolution = 1\n");
+        let e = derived_pipeline(&root.join("bodyparts3d-neck.toml"), Some(&v), dir.path())
+            .expect_err("no phantom")
+            .to_string();
+        assert!(
+            e.contains("bodyparts3d-neck.toml") && e.contains("no [anatomy] phantom"),
+            "{e}"
+        );
+    }
+}

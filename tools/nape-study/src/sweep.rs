@@ -856,4 +856,25 @@ mod tests {
         assert_eq!(r.setting.label(), "be-60hz-n0-direct-pruned");
         assert!(!row(30, 1.0, Some(1.0)).setting.is_default());
     }
+
+    #[test]
+    fn tolerance_labels_only_when_not_the_default() {
+        let mut s = row(60, 1.0, Some(1.0)).setting;
+        s.newton_tolerance = 1e-5;
+        assert_eq!(
+            s.label(),
+            "be-60hz-n0-direct-pruned",
+            "no Newton: no tolerance"
+        );
+        s.newton_iterations = 1;
+        assert_eq!(s.label(), "be-60hz-n1-tol1e-5-direct-pruned");
+        s.solver = SolverChoice::Stale;
+        assert_eq!(s.label(), "be-60hz-n1-tol1e-5-stale-pruned");
+        s.solver_tolerance = 1e-4;
+        assert_eq!(s.label(), "be-60hz-n1-tol1e-5-stale-gmres1e-4-pruned");
+        assert!(matches!(
+            s.options().linear_solver,
+            nape_runtime::LinearSolver::StaleFactor { tolerance, .. } if tolerance == 1e-4
+        ));
+    }
 }

@@ -94,7 +94,11 @@ fn quick_study() {
         assert!(header.iter().any(|h| h == col), "error CSV lacks {col}");
     }
     let reference: Vec<_> = rows.iter().filter(|r| r["reference"] == "true").collect();
-    assert_eq!(reference.len(), 1, "one reference row for jaw-open");
+    assert_eq!(
+        reference.len(),
+        1,
+        "one reference row for jaw-open (the mesh axis reuses it: base is the finest)"
+    );
     assert!(f(reference[0], "rms_skin_mm") < 1e-9);
     assert!(f(reference[0], "max_fe_mm") < 1e-9);
     // Backward Euler, one linearized solve, direct: the error falls as dt shrinks.
@@ -103,6 +107,7 @@ fn quick_study() {
             .iter()
             .filter(|r| {
                 r["reference"] == "false"
+                    && r["mesh_axis"] == "false"
                     && r["integrator"] == "backward-euler"
                     && r["newton_iters"] == "0"
                     && r["solver"] == "direct"
@@ -125,6 +130,9 @@ fn quick_study() {
         );
         assert!(f(r, "wall_ms_per_sim_s") > 0.0, "{r:?}");
     }
+
+    tolerance_axis(&rows);
+    mesh_axis(&rows);
 
     let (header, cases) = read_csv(&out.path().join("stability.csv"));
     for col in [
@@ -162,10 +170,101 @@ fn quick_study() {
         "the unmodified sample model is stable"
     );
 
-    let png = std::fs::read(out.path().join("pareto_jaw-open.png")).unwrap();
-    assert_eq!(&png[1..4], b"PNG");
+    for name in ["pareto_jaw-open.png", "mesh_jaw-open.png"] {
+        let png = std::fs::read(out.path().join(name)).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}");
+    }
     let summary = std::fs::read_to_string(out.path().join("summary.md")).unwrap();
     assert!(summary.contains("## Stability") && summary.contains("Pareto"));
+    assert!(summary.contains("## Mesh resolution (jaw-open)"));
+}
+
+fn by_setting<'a>(rows: &'a [HashMap<String, String>], label: &str) -> &'a HashMap<String, String> {
+    rows.iter()
+        .find(|r| r["setting"] == label)
+        .unwrap_or_else(|| panic!("no row {label}"))
+}
+
+/// `--quick` sweeps Newton tolerances 1e-7 m (the runtime's) and 1 m: every update is below
+/// 1 m, so that setting stops after its first solve and is the same run as one linearized
+/// solve, to the last digit; at 1e-7 m Newton iterates (more solves than steps).
+fn tolerance_axis(rows: &[HashMap<String, String>]) {
+    let sweep: Vec<_> = rows.iter().filter(|r| r["mesh_axis"] == "false").collect();
+    // reference + 2 integrators x 3 rates x (n0, n1 at 1e-7, n1 at 1): 19 rows.
+    assert_eq!(
+        sweep.len(),
+        19,
+        "{:?}",
+        sweep.iter().map(|r| &r["setting"]).collect::<Vec<_>>()
+    );
+    for integrator in ["be", "nm"] {
+        for rate in [30, 60, 120] {
+            let n0 = by_setting(rows, &format!("{integrator}-{rate}hz-n0-direct-pruned"));
+            let loose = by_setting(
+                rows,
+                &format!("{integrator}-{rate}hz-n1-tol1e0-direct-pruned"),
+            );
+            let tight = by_setting(rows, &format!("{integrator}-{rate}hz-n1-direct-pruned"));
+            assert_eq!(loose["newton_tolerance"], "1");
+            assert_eq!(tight["newton_tolerance"], "0.0000001");
+            assert_eq!(
+                n0["newton_tolerance"], "",
+                "unused without Newton iterations"
+            );
+            assert_eq!(loose["solves"], loose["steps"], "{loose:?}");
+            for col in ["rms_skin_mm", "max_skin_mm", "rms_fe_mm", "steps"] {
+                assert_eq!(loose[col], n0[col], "{col}: {loose:?} against {n0:?}");
+            }
+            let steps: usize = tight["steps"].parse().unwrap();
+            let solves: usize = tight["solves"].parse().unwrap();
+            assert!(solves > steps, "Newton at 1e-7 m iterates: {tight:?}");
+        }
+    }
+    // Backward Euler: the tighter tolerance (more Newton work) is never less accurate here.
+    for rate in [30, 60, 120] {
+        let loose = f(
+            by_setting(rows, &format!("be-{rate}hz-n1-tol1e0-direct-pruned")),
+            "rms_skin_mm",
+        );
+        let tight = f(
+            by_setting(rows, &format!("be-{rate}hz-n1-direct-pruned")),
+            "rms_skin_mm",
+        );
+        assert!(tight <= loose, "1/{rate} s: {tight} > {loose}");
+    }
+}
+
+/// `--quick` keeps the mesh variant `res1` (the phantom at resolution 1) beside `base`, at
+/// 1/30 and 1/60 s: base is the finest, so its rows are the sweep's own default-family runs
+/// against the same reference (equal errors); `res1` has fewer unknowns and another skin,
+/// compared by closest point (every compared vertex interpolated).
+fn mesh_axis(rows: &[HashMap<String, String>]) {
+    let mesh: Vec<_> = rows.iter().filter(|r| r["mesh_axis"] == "true").collect();
+    assert_eq!(mesh.len(), 4, "{mesh:?}");
+    for rate in [30, 60] {
+        let base = by_setting(rows, &format!("mesh-base-be-{rate}hz-n0-direct-pruned"));
+        let sweep = by_setting(rows, &format!("be-{rate}hz-n0-direct-pruned"));
+        for col in [
+            "rms_skin_mm",
+            "max_skin_mm",
+            "unknowns",
+            "elements",
+            "skin_vertices_compared",
+        ] {
+            assert_eq!(base[col], sweep[col], "{col}");
+        }
+        assert_eq!(base["skin_interpolated"], "0");
+        let res1 = by_setting(rows, &format!("mesh-res1-be-{rate}hz-n0-direct-pruned"));
+        assert_eq!(res1["mesh"], "res1");
+        assert_eq!(res1["default"], "false");
+        assert!(res1["failure"].is_empty(), "{res1:?}");
+        let n = f(res1, "skin_vertices_compared");
+        assert!(n > 0.0 && f(res1, "skin_interpolated") == n, "{res1:?}");
+        assert!(f(res1, "unknowns") < f(base, "unknowns"));
+        assert!(f(res1, "factor_entries") > 0.0 && f(res1, "elements") > 0.0);
+        let e = f(res1, "rms_skin_mm");
+        assert!(e.is_finite() && e > 0.0 && e < 5.0, "{res1:?}");
+    }
 }
 
 #[test]
