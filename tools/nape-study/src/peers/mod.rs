@@ -163,7 +163,9 @@ pub fn run(
     let spinner = progress.add(indicatif::ProgressBar::new_spinner());
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
     spinner.set_message(format!("nape run {}", study.pipeline.display()));
-    let artifacts = crate::models::run_pipeline(&study.pipeline, &out.join("pipeline"), anatomy)?;
+    // Through the bake only (its [sim] and [study] left out), as the error study does.
+    let pipeline = crate::models::derived_pipeline(&study.pipeline, None, out)?;
+    let artifacts = crate::models::run_pipeline(&pipeline, &out.join("pipeline"), anatomy)?;
     let spec = &study.muscle;
     let scene = PeerScene::load(&artifacts, spec)?;
     let model = scene.nape_model(spec.pin_stiffness, spec.duration);
