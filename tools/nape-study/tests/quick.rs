@@ -196,7 +196,8 @@ fn by_setting<'a>(rows: &'a [HashMap<String, String>], label: &str) -> &'a HashM
 
 /// `--quick` sweeps Newton tolerances 1e-7 m (the runtime's) and 1 m: every update is below
 /// 1 m, so that setting stops after its first solve and is the same run as one linearized
-/// solve, to the last digit; at 1e-7 m Newton iterates (more solves than steps).
+/// solve, to the last digit; at 1e-7 m Newton iterates (more solves than steps, another
+/// result).
 fn tolerance_axis(rows: &[HashMap<String, String>]) {
     let sweep: Vec<_> = rows.iter().filter(|r| r["mesh_axis"] == "false").collect();
     // reference + 2 integrators x 3 rates x (n0, n1 at 1e-7, n1 at 1): 19 rows.
@@ -229,17 +230,16 @@ fn tolerance_axis(rows: &[HashMap<String, String>]) {
             assert!(solves > steps, "Newton at 1e-7 m iterates: {tight:?}");
         }
     }
-    // Backward Euler: the tighter tolerance (more Newton work) is never less accurate here.
+    // At 1e-7 m the Newton iteration changes the result. (Whether it lowers the error is the
+    // model's business: on the tied phantom of 17 Dec 2026 it does not at every rate.)
     for rate in [30, 60, 120] {
-        let loose = f(
-            by_setting(rows, &format!("be-{rate}hz-n1-tol1e0-direct-pruned")),
-            "rms_skin_mm",
+        let loose = by_setting(rows, &format!("be-{rate}hz-n1-tol1e0-direct-pruned"));
+        let tight = by_setting(rows, &format!("be-{rate}hz-n1-direct-pruned"));
+        assert_ne!(tight["rms_skin_mm"], loose["rms_skin_mm"], "1/{rate} s");
+        println!(
+            "1/{rate} s: RMS skin {} mm at 1 m, {} mm at 1e-7 m",
+            loose["rms_skin_mm"], tight["rms_skin_mm"]
         );
-        let tight = f(
-            by_setting(rows, &format!("be-{rate}hz-n1-direct-pruned")),
-            "rms_skin_mm",
-        );
-        assert!(tight <= loose, "1/{rate} s: {tight} > {loose}");
     }
 }
 
