@@ -10,7 +10,7 @@ use std::process::Command;
 use nape_format::Model;
 
 use crate::StudyError;
-use crate::config::Study;
+use crate::config::{MeshVariantSpec, Study};
 
 /// The `nape` tool: next to this executable (or one directory up, for test binaries in
 /// `deps/`), else `nape` on the `PATH`.
@@ -145,4 +145,220 @@ pub fn from_artifacts(study: &Study, out: &Path) -> Result<Vec<SceneModels>, Stu
         });
     }
     Ok(models)
+}
+
+/// Keys of a pipeline file that hold paths relative to it: `(table, key)`; `select` is a list.
+const PATH_KEYS: [(&str, &str); 7] = [
+    ("anatomy", "dir"),
+    ("clean", "profile"),
+    ("fit", "landmarks"),
+    ("volume", "profile"),
+    ("constraints", "attachments"),
+    ("constraints", "select"),
+    ("bake", "tables"),
+];
+
+/// Writes `<dir>/pipeline.toml`: the pipeline file `base` through the bake (its `[sim]` and
+/// `[study]` left out: the study steps the models itself), its relative paths made absolute,
+/// and, for a mesh variant, the phantom's resolution and the volume profile replaced (the
+/// profile written to `<dir>/volume-profile.toml`). Returns the file written.
+pub fn derived_pipeline(
+    base: &Path,
+    variant: Option<&MeshVariantSpec>,
+    dir: &Path,
+) -> Result<PathBuf, StudyError> {
+    let bad = |message: String| StudyError::Pipeline {
+        path: base.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(base).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let base_dir = std::path::absolute(base.parent().unwrap_or(Path::new(".")))
+        .map_err(|e| bad(format!("cannot resolve its directory: {e}")))?;
+    let absolute = |v: &mut toml::Value| {
+        if let toml::Value::String(p) = v
+            && Path::new(p.as_str()).is_relative()
+        {
+            *p = base_dir.join(p.as_str()).to_string_lossy().into_owned();
+        }
+    };
+    for (section, key) in PATH_KEYS {
+        let Some(toml::Value::Table(t)) = table.get_mut(section) else {
+            continue;
+        };
+        match t.get_mut(key) {
+            Some(toml::Value::Array(list)) => list.iter_mut().for_each(absolute),
+            Some(v) => absolute(v),
+            None => {}
+        }
+    }
+    table.remove("sim");
+    table.remove("study");
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::Output {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    if let Some(v) = variant {
+        if let Some(toml::Value::Table(meta)) = table.get_mut("pipeline") {
+            let name = meta
+                .get("name")
+                .and_then(toml::Value::as_str)
+                .unwrap_or("pipeline")
+                .to_string();
+            meta.insert("name".into(), format!("{name}-mesh-{}", v.name).into());
+        }
+        if let Some(r) = v.phantom_resolution {
+            let phantom = table
+                .get_mut("anatomy")
+                .and_then(|a| a.get_mut("phantom"))
+                .and_then(toml::Value::as_table_mut)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "mesh variant `{}` sets phantom_resolution, but the pipeline has no \
+                         [anatomy] phantom",
+                        v.name
+                    ))
+                })?;
+            phantom.insert("resolution".into(), i64::from(r).into());
+        }
+        for (stage, changes) in [("clean", &v.clean), ("volume", &v.volume)] {
+            if let Some(changes) = changes {
+                set_profile(&mut table, stage, changes, dir)?;
+            }
+        }
+    }
+    let out = dir.join("pipeline.toml");
+    let body = format!(
+        "# Written by nape-study from {} (docs/study.md): through the bake{}.\n{}",
+        base.display(),
+        variant.map_or_else(String::new, |v| format!(", mesh variant `{}`", v.name)),
+        toml::to_string(&table).map_err(|e| bad(e.to_string()))?
+    );
+    crate::output::write_atomically(&out, body.as_bytes())?;
+    Ok(out)
+}
+
+/// Merges `changes` over the profile of `[<stage>] profile` (already absolute; none: an
+/// empty one), writes the result to `<dir>/<stage>-profile.toml` and points the stage at it.
+fn set_profile(
+    table: &mut toml::Table,
+    stage: &str,
+    changes: &toml::Table,
+    dir: &Path,
+) -> Result<(), StudyError> {
+    let file = dir.join(format!("{stage}-profile.toml"));
+    let out_err = |message: String| StudyError::Output {
+        path: file.clone(),
+        message,
+    };
+    let section = table
+        .entry(stage)
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let toml::Value::Table(section) = section else {
+        return Err(out_err(format!("the pipeline's [{stage}] is not a table")));
+    };
+    let mut profile = match section.get("profile").and_then(toml::Value::as_str) {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| StudyError::Pipeline {
+                path: PathBuf::from(p),
+                message: format!("cannot read the {stage} profile: {e}"),
+            })?;
+            toml::from_str::<toml::Table>(&text).map_err(|e| StudyError::Pipeline {
+                path: PathBuf::from(p),
+                message: e.to_string(),
+            })?
+        }
+        None => toml::Table::new(),
+    };
+    merge(&mut profile, changes);
+    let body = toml::to_string(&profile).map_err(|e| out_err(e.to_string()))?;
+    crate::output::write_atomically(&file, body.as_bytes())?;
+    let abs = std::path::absolute(&file).map_err(|e| out_err(e.to_string()))?;
+    section.insert("profile".into(), abs.to_string_lossy().into_owned().into());
+    Ok(())
+}
+
+/// Merges `over` into `base`: tables key by key (recursively), any other value replaced.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn variant(text: &str) -> MeshVariantSpec {
+        toml::from_str(text).expect("variant")
+    }
+
+    #[test]
+    fn a_derived_pipeline_keeps_its_paths_and_applies_the_variant() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let v = variant(
+            "name = \"v\"\nphantom_resolution = 1\n[volume.role.sternohyoid]\ntarget_elements = 45\n\
+             [clean.role.trapezius]\nclip = { half_spaces = [] }\n",
+        );
+        let p =
+            derived_pipeline(&root.join("default.toml"), Some(&v), dir.path()).expect("derived");
+        let t: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&p).expect("read")).expect("toml");
+        assert!(!t.contains_key("sim") && !t.contains_key("study"));
+        assert_eq!(t["pipeline"]["name"].as_str(), Some("default-mesh-v"));
+        assert_eq!(t["anatomy"]["phantom"]["resolution"].as_integer(), Some(1));
+        assert_eq!(t["anatomy"]["phantom"]["seed"].as_integer(), Some(0));
+        // The clean profile: the pipeline's phantom.toml with the change merged over it.
+        let clean = Path::new(t["clean"]["profile"].as_str().expect("clean profile")).to_path_buf();
+        assert!(clean.is_absolute() && clean.is_file());
+        let merged: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&clean).expect("read")).expect("toml");
+        let original: toml::Table = toml::from_str(
+            &std::fs::read_to_string(root.join("profiles/phantom.toml")).expect("read"),
+        )
+        .expect("toml");
+        for k in original.keys().filter(|k| *k != "role") {
+            assert_eq!(merged.get(k), original.get(k), "{k}");
+        }
+        assert!(merged["role"]["trapezius"].get("clip").is_some());
+        assert_eq!(
+            merged["role"]["trapezius"].get("decimate"),
+            original["role"]["trapezius"].get("decimate"),
+            "the pipeline's own settings stay"
+        );
+        let volume = t["volume"]["profile"].as_str().expect("volume profile");
+        let vt: toml::Table =
+            toml::from_str(&std::fs::read_to_string(volume).expect("read")).expect("toml");
+        assert_eq!(
+            vt["role"]["sternohyoid"]["target_elements"].as_integer(),
+            Some(45)
+        );
+        // Without a variant: the same pipeline through the bake, paths absolute.
+        let base = derived_pipeline(&root.join("default.toml"), None, &dir.path().join("b"))
+            .expect("base");
+        let t: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&base).expect("read")).expect("toml");
+        assert_eq!(t["pipeline"]["name"].as_str(), Some("default"));
+        assert!(Path::new(t["clean"]["profile"].as_str().expect("profile")).is_file());
+    }
+
+    #[test]
+    fn phantom_resolution_needs_a_phantom() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let v = variant("name = \"v\"\nphantom_resolution = 1\n");
+        let e = derived_pipeline(&root.join("bodyparts3d-neck.toml"), Some(&v), dir.path())
+            .expect_err("no phantom")
+            .to_string();
+        assert!(
+            e.contains("bodyparts3d-neck.toml") && e.contains("no [anatomy] phantom"),
+            "{e}"
+        );
+    }
 }
