@@ -23,7 +23,7 @@ use nape_tests::tool;
 /// Our own output, recorded with the runtime of commit 9a20a9c (backward Euler, one
 /// linearized solve, direct refactorization every step) and that commit's phantom bake.
 /// Update only as the module documentation says.
-const GOLDEN: u64 = 0x01bc_5783_90b1_3c09;
+const GOLDEN: u64 = 0x2ee3_be84_cda0_431b;
 
 /// FNV-1a over the values rounded to 1e-10 (m, or unit quaternion components), so that the
 /// digest pins the algorithm rather than the last bits of one CPU's floating point.

@@ -79,7 +79,8 @@ pub struct SpringSection {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TieSection {
-    /// Widest gap between two pieces of one FE body that is tied (`"6 mm"`; `"0 mm"`: none).
+    /// Widest gap between two pieces of one FE body that is tied (`"6 mm"`; the default
+    /// `"0 mm"`: no ties).
     pub gap: Option<Quantity>,
     /// Nodes within the smallest gap plus this are tied (`"1.5 mm"`).
     pub band: Option<Quantity>,

@@ -5,8 +5,9 @@
 //! opposite surface. Each piece is then held only where its own soft constraints are: a piece
 //! of a sternocleidomastoid held at the sternum alone hangs from three springs and swings
 //! through the whole head motion (26 mm apart between a 1/60 s and a 1/240 s run of the
-//! BodyParts3D flexion; docs/runtime.md, session 8). The muscle is continuous, so the bake ties
-//! every piece to the pieces of the same muscle within [`TieParams::gap`]: each node of a
+//! BodyParts3D flexion; docs/runtime.md, session 8). The muscle is continuous, so the bake can
+//! tie every piece to the pieces of the same muscle within [`TieParams::gap`] (opt-in, see
+//! [`DEFAULT_TIES`]): each node of a
 //! piece facing another (within the smallest gap between the two plus [`TieParams::band`]) is
 //! joined to its [`TieParams::neighbours`] nearest nodes of the other piece by springs at their
 //! rest distance. Springs to three nodes in different directions resist shear across the gap
@@ -30,18 +31,23 @@ pub struct TieParams {
     pub damping: Option<f64>,
 }
 
-/// Default ties: pieces up to 6 mm apart (the widest gap inside a BodyParts3D muscle is
-/// 4.6 mm), nodes within 1.5 mm of the closest approach, three neighbours, 3e4 N/m (15 times a
-/// soft constraint; 1e4 and 1e5 N/m gave the same motion to 0.02 mm RMS), damped like the
-/// muscle (β k: 30 N·s/m at the paper's β = 1 ms; with a light 0.1 N·s/m the ties rang, and
-/// the phantom's error stopped falling with the step).
+/// Default ties: **off** (`gap` 0). What `[bake.tie] gap = "6 mm"` turns on: pieces up to
+/// 6 mm apart (the widest gap inside a BodyParts3D muscle is 4.6 mm), nodes within 1.5 mm of
+/// the closest approach, three neighbours, 3e4 N/m (15 times a soft constraint; 1e4 and 1e5
+/// N/m gave the same motion to 0.02 mm RMS), damped like the muscle (β k). They cut the whole
+/// BodyParts3D flexion's error from 0.93 to 0.54 mm RMS, but on the jaw opening one linearized
+/// solve then leaves the Newton path (0.43 mm RMS apart at 1/3,840 s after 0.33 s, against
+/// 0.004 mm untied; docs/runtime.md), so they stay opt-in until that is understood.
 pub const DEFAULT_TIES: TieParams = TieParams {
-    gap: 6e-3,
+    gap: 0.0,
     band: 1.5e-3,
     neighbours: 3,
     stiffness: 3e4,
     damping: None,
 };
+
+/// The gap of the ties when they are turned on, m (the value `DEFAULT_TIES` documents).
+pub const TIE_GAP: f64 = 6e-3;
 
 /// One tie: two nodes of an FE body (mesh numbering) and their rest distance, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -162,6 +168,7 @@ mod tests {
         let half = nodes.len() as u32 / 2;
         // A band narrower than the elements: only the facing faces.
         let params = TieParams {
+            gap: TIE_GAP,
             band: 0.5e-3,
             ..DEFAULT_TIES
         };
@@ -206,29 +213,36 @@ mod tests {
 
     #[test]
     fn pieces_farther_than_the_gap_one_piece_and_disabled_ties_give_none() {
+        let on = TieParams {
+            gap: TIE_GAP,
+            ..DEFAULT_TIES
+        };
         let (nodes, cells) = two_slabs(2, 7e-3);
-        assert!(ties(&nodes, &cells, &DEFAULT_TIES).is_empty());
+        assert!(ties(&nodes, &cells, &on).is_empty());
         let wide = TieParams {
             gap: 8e-3,
             ..DEFAULT_TIES
         };
         assert!(!ties(&nodes, &cells, &wide).is_empty());
-        let off = TieParams {
-            gap: 0.0,
-            ..DEFAULT_TIES
-        };
+        // The default is off.
         let (nodes, cells) = two_slabs(2, 1e-3);
-        assert!(ties(&nodes, &cells, &off).is_empty());
+        assert!(ties(&nodes, &cells, &DEFAULT_TIES).is_empty());
+        assert!(!ties(&nodes, &cells, &on).is_empty());
         // One slab alone: one piece, nothing to tie.
         let one: Vec<Vec<u32>> = cells[..4].to_vec();
-        assert!(ties(&nodes, &one, &DEFAULT_TIES).is_empty());
+        assert!(ties(&nodes, &one, &on).is_empty());
     }
 
     #[test]
     fn ties_do_not_depend_on_the_order_of_the_cells() {
+        let on = TieParams {
+            gap: TIE_GAP,
+            ..DEFAULT_TIES
+        };
         let (nodes, mut cells) = two_slabs(3, 1.5e-3);
-        let a = ties(&nodes, &cells, &DEFAULT_TIES);
+        let a = ties(&nodes, &cells, &on);
+        assert!(!a.is_empty());
         cells.reverse();
-        assert_eq!(a, ties(&nodes, &cells, &DEFAULT_TIES));
+        assert_eq!(a, ties(&nodes, &cells, &on));
     }
 }

@@ -101,7 +101,7 @@ fn quick_study() {
     );
     assert!(f(reference[0], "rms_skin_mm") < 1e-9);
     assert!(f(reference[0], "max_fe_mm") < 1e-9);
-    // Backward Euler, one linearized solve, direct: the error against dt.
+    // Backward Euler, one linearized solve, direct: the error falls as dt shrinks.
     let be: Vec<(f64, f64)> = {
         let mut v: Vec<(f64, f64)> = rows
             .iter()
@@ -118,17 +118,8 @@ fn quick_study() {
         v
     };
     assert_eq!(be.len(), 3, "{be:?}");
-    // Over 0.2 s of the phantom's jaw opening the error sits near a floor (about 40 % of the
-    // skin's small displacement, docs/reports/2026-12-17-study-bodyparts3d.md: the start-up
-    // vibrations that the reference resolves and every coarser backward-Euler step damps), so
-    // the check is that the error falls from the largest to the smallest step and no halving
-    // raises it by more than 2 %, not that every halving lowers it.
-    assert!(
-        be[2].1 < be[0].1,
-        "error does not fall from dt = 1/30 s to 1/120 s: {be:?}"
-    );
     for w in be.windows(2) {
-        assert!(w[1].1 < 1.02 * w[0].1, "error grows as dt shrinks: {be:?}");
+        assert!(w[1].1 < w[0].1, "error does not fall with dt: {be:?}");
     }
     assert!(be[0].1 > 0.0);
     // Every failed setting is a row with its failure, not a crash.
