@@ -42,8 +42,10 @@ fn check_ok(m: &SurfaceMesh) {
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 96,
-        // A hang or a slow shrink fails the test with its case instead of stalling CI.
-        timeout: 20_000,
+        // No per-case `timeout`: proptest runs timed cases in forked children, and a child
+        // forked while the test harness prints its "running for over 60 seconds" notice
+        // deadlocked on the output lock (a CI run on the loaded box hung there). A slow shrink
+        // still ends the test with its case.
         max_shrink_time: 60_000,
         ..ProptestConfig::default()
     })]
