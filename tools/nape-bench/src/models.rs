@@ -2,31 +2,18 @@
 //! already up to date are skipped) on a copy of the pipeline file, then the scene baked by
 //! the `nape_bake` library (`nape_study::models`) and written beside the run.
 //!
-//! The copy lives in the run's directory, so its paths are made absolute (every path key of
-//! the pipeline format: `[anatomy] dir`, `[clean] profile`, `[fit] landmarks`, `[volume]
-//! profile`, `[constraints] attachments` and `select`, `[bake] tables`); its `[sim] scenes`
-//! is emptied and its `[study]` left out (the benchmark bakes and steps the one scene it
-//! needs), and the phantom's `resolution` can be replaced.
+//! The copy lives in the run's directory, so its paths are made absolute
+//! (`nape_study::models::absolute_paths`, every path key of the pipeline format); its
+//! `[sim] scenes` is emptied and its `[study]` left out (the benchmark bakes and steps the one
+//! scene it needs), and the phantom's `resolution` can be replaced.
 
 use std::path::{Path, PathBuf};
 
 use crate::BenchError;
 
-/// The path keys of a pipeline file, `(table, key)`, resolved against the file's directory.
-const PATH_KEYS: [(&str, &str); 7] = [
-    ("anatomy", "dir"),
-    ("clean", "profile"),
-    ("fit", "landmarks"),
-    ("volume", "profile"),
-    ("constraints", "attachments"),
-    ("constraints", "select"),
-    ("bake", "tables"),
-];
-
 /// The text of a copy of the pipeline file `original`: paths absolute, no simulations and no
-/// study, and
-/// `resolution` as the phantom's resolution when given (an error when the pipeline has no
-/// phantom).
+/// study, and `resolution` as the phantom's resolution when given (an error when the pipeline
+/// has no phantom).
 pub fn pipeline_copy(original: &Path, resolution: Option<u32>) -> Result<String, BenchError> {
     let err = |message: String| BenchError::Pipeline {
         path: original.to_path_buf(),
@@ -36,24 +23,7 @@ pub fn pipeline_copy(original: &Path, resolution: Option<u32>) -> Result<String,
     let mut doc: toml::Table = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
     let base = std::path::absolute(original.parent().unwrap_or(Path::new(".")))
         .map_err(|e| err(e.to_string()))?;
-    let absolute = |v: &mut toml::Value| {
-        if let toml::Value::String(s) = v {
-            *s = base.join(&*s).to_string_lossy().into_owned();
-        }
-    };
-    for (table, key) in PATH_KEYS {
-        let Some(value) = doc
-            .get_mut(table)
-            .and_then(toml::Value::as_table_mut)
-            .and_then(|t| t.get_mut(key))
-        else {
-            continue;
-        };
-        match value {
-            toml::Value::Array(items) => items.iter_mut().for_each(absolute),
-            v => absolute(v),
-        }
-    }
+    nape_study::models::absolute_paths(&mut doc, &base);
     if let Some(r) = resolution {
         let phantom = doc
             .get_mut("anatomy")

@@ -148,7 +148,7 @@ pub fn from_artifacts(study: &Study, out: &Path) -> Result<Vec<SceneModels>, Stu
 }
 
 /// Keys of a pipeline file that hold paths relative to it: `(table, key)`; `select` is a list.
-const PATH_KEYS: [(&str, &str); 7] = [
+pub const PATH_KEYS: [(&str, &str); 7] = [
     ("anatomy", "dir"),
     ("clean", "profile"),
     ("fit", "landmarks"),
@@ -157,6 +157,28 @@ const PATH_KEYS: [(&str, &str); 7] = [
     ("constraints", "select"),
     ("bake", "tables"),
 ];
+
+/// Makes the relative paths of a pipeline file's `table` ([`PATH_KEYS`]) absolute, joined to
+/// `dir` (the file's directory), so that a copy of the file can live elsewhere.
+pub fn absolute_paths(table: &mut toml::Table, dir: &Path) {
+    let absolute = |v: &mut toml::Value| {
+        if let toml::Value::String(p) = v
+            && Path::new(p.as_str()).is_relative()
+        {
+            *p = dir.join(p.as_str()).to_string_lossy().into_owned();
+        }
+    };
+    for (section, key) in PATH_KEYS {
+        let Some(toml::Value::Table(t)) = table.get_mut(section) else {
+            continue;
+        };
+        match t.get_mut(key) {
+            Some(toml::Value::Array(list)) => list.iter_mut().for_each(absolute),
+            Some(v) => absolute(v),
+            None => {}
+        }
+    }
+}
 
 /// Writes `<dir>/pipeline.toml`: the pipeline file `base` through the bake (its `[sim]` and
 /// `[study]` left out: the study steps the models itself), its relative paths made absolute,
@@ -175,23 +197,7 @@ pub fn derived_pipeline(
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
     let base_dir = std::path::absolute(base.parent().unwrap_or(Path::new(".")))
         .map_err(|e| bad(format!("cannot resolve its directory: {e}")))?;
-    let absolute = |v: &mut toml::Value| {
-        if let toml::Value::String(p) = v
-            && Path::new(p.as_str()).is_relative()
-        {
-            *p = base_dir.join(p.as_str()).to_string_lossy().into_owned();
-        }
-    };
-    for (section, key) in PATH_KEYS {
-        let Some(toml::Value::Table(t)) = table.get_mut(section) else {
-            continue;
-        };
-        match t.get_mut(key) {
-            Some(toml::Value::Array(list)) => list.iter_mut().for_each(absolute),
-            Some(v) => absolute(v),
-            None => {}
-        }
-    }
+    absolute_paths(&mut table, &base_dir);
     table.remove("sim");
     table.remove("study");
     std::fs::create_dir_all(dir).map_err(|e| StudyError::Output {

@@ -505,28 +505,49 @@ fn measure(
     )?;
     let measured = run.failure.is_none();
     let (s, f, rel) = errors(&run.samples, model, reference, ref_model, map);
-    let simulated = run.steps.max(1) as f64 / f64::from(setting.rate);
-    Ok(Row {
-        scene: scene.to_string(),
-        setting,
-        reference: false,
-        steps: run.steps,
-        steps_planned: planned,
-        failure: run.failure,
-        skin_mm: measured.then_some(s),
-        fe_mm: if measured { f } else { None },
-        relative_skin: measured.then_some(rel),
-        wall_ms_per_sim_s: run.wall_s * 1e3 / simulated,
-        cpu_ms_per_sim_s: run.cpu_s.map(|c| c * 1e3 / simulated),
-        factorizations: run.factorizations,
-        compared: (map.skin.len(), map.fe.len()),
-        on_front: false,
-        mesh: mesh.0.to_string(),
-        mesh_axis: mesh.1,
-        size: run.size,
-        solves: run.solves,
-        skin_interpolated: map.interpolated,
-    })
+    let mut row = Row::of_run(scene, setting, false, &run, planned, map, mesh);
+    row.skin_mm = measured.then_some(s);
+    row.fe_mm = if measured { f } else { None };
+    row.relative_skin = measured.then_some(rel);
+    row.failure = run.failure;
+    Ok(row)
+}
+
+impl Row {
+    /// The row of `run` (one setting of `scene`, `planned` steps), its errors and failure
+    /// left empty for the caller; times per simulated second over the steps taken.
+    fn of_run(
+        scene: &str,
+        setting: Setting,
+        reference: bool,
+        run: &Run,
+        planned: usize,
+        map: &Mapping,
+        mesh: (&str, bool),
+    ) -> Row {
+        let simulated = run.steps.max(1) as f64 / f64::from(setting.rate);
+        Row {
+            scene: scene.to_string(),
+            setting,
+            reference,
+            steps: run.steps,
+            steps_planned: planned,
+            failure: None,
+            skin_mm: None,
+            fe_mm: None,
+            relative_skin: None,
+            wall_ms_per_sim_s: run.wall_s * 1e3 / simulated,
+            cpu_ms_per_sim_s: run.cpu_s.map(|c| c * 1e3 / simulated),
+            factorizations: run.factorizations,
+            compared: (map.skin.len(), map.fe.len()),
+            on_front: false,
+            mesh: mesh.0.to_string(),
+            mesh_axis: mesh.1,
+            size: run.size,
+            solves: run.solves,
+            skin_interpolated: map.interpolated,
+        }
+    }
 }
 
 fn steps_of(study: &Study, rate: u32) -> usize {
@@ -575,30 +596,12 @@ fn reference_run(
             message: f.clone(),
         });
     }
-    let simulated = run.steps as f64 / f64::from(setting.rate);
     let self_map = Mapping::new(model, model);
     let (rs, rf, rrel) = errors(&run.samples, model, &run.samples, model, &self_map);
-    let row = Row {
-        scene: scene.to_string(),
-        setting,
-        reference: true,
-        steps: run.steps,
-        steps_planned: planned,
-        failure: None,
-        skin_mm: Some(rs),
-        fe_mm: rf,
-        relative_skin: Some(rrel),
-        wall_ms_per_sim_s: run.wall_s * 1e3 / simulated,
-        cpu_ms_per_sim_s: run.cpu_s.map(|c| c * 1e3 / simulated),
-        factorizations: run.factorizations,
-        compared: (self_map.skin.len(), self_map.fe.len()),
-        on_front: false,
-        mesh: mesh.0.to_string(),
-        mesh_axis: mesh.1,
-        size: run.size,
-        solves: run.solves,
-        skin_interpolated: 0,
-    };
+    let mut row = Row::of_run(scene, setting, true, &run, planned, &self_map, mesh);
+    row.skin_mm = Some(rs);
+    row.fe_mm = rf;
+    row.relative_skin = Some(rrel);
     Ok((
         row,
         Reference {

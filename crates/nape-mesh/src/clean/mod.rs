@@ -305,8 +305,9 @@ pub fn clean(
         // phantom's trapezius at resolution 6: 3 crossing pairs): with `avoid_crossings`,
         // decimate again from the same input with a budget 15 % larger, up to four times, when
         // the input did not cross itself already.
-        let input = m.clone();
-        let crossed_before = !target.avoid_crossings || count_self_intersections(&input) > 0;
+        // The input is kept only when a retry is possible.
+        let input =
+            (target.avoid_crossings && count_self_intersections(&m) == 0).then(|| m.clone());
         let mut target = target.clone();
         let mut retries = 0;
         loop {
@@ -319,10 +320,9 @@ pub fn clean(
             } else {
                 0
             };
-            let budget = target
-                .max_faces
-                .filter(|_| crossings > 0 && !crossed_before);
-            if let (Some(faces), true) = (budget, retries < 4) {
+            if let (Some(faces), Some(input), true) = (target.max_faces, &input, crossings > 0)
+                && retries < 4
+            {
                 retries += 1;
                 target.max_faces = Some(faces + faces.div_ceil(100) * 15);
                 m = input.clone();
