@@ -48,7 +48,9 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
 mod iterative;
+mod modes;
 pub use iterative::{IterInfo, Preconditioner, gmres, pcg};
+pub use modes::{MAX_ITERATIONS, MECHANISM_FLOOR, Modes, SHIFT_FRACTION, lowest_modes};
 
 /// Why a linear-algebra operation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -85,6 +87,46 @@ pub enum LinalgError {
         expected: usize,
         /// Given size.
         got: usize,
+    },
+    /// More modes were requested than exist outside the deflated space.
+    #[error("requested {count} modes, but only {available} (n minus the deflated vectors) exist")]
+    ModeCount {
+        /// Modes requested.
+        count: usize,
+        /// `n` minus the number of deflated vectors.
+        available: usize,
+    },
+    /// A lumped mass is not finite and positive.
+    #[error("mass {index} is {value}; lumped masses must be finite and positive")]
+    Mass {
+        /// The unknown whose mass it is.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// An input vector has a NaN or infinite entry.
+    #[error("vector {index} has a non-finite entry")]
+    NonFiniteVector {
+        /// Which vector (e.g. of the deflation vectors).
+        index: usize,
+    },
+    /// A convergence tolerance is not finite and positive.
+    #[error("tolerance {tol} must be finite and positive")]
+    Tolerance {
+        /// The given tolerance.
+        tol: f64,
+    },
+    /// An iterative eigensolver did not reach its tolerance.
+    #[error(
+        "eigensolver did not converge in {iterations} iterations: relative residual {residual:e} > tolerance {tol:e}"
+    )]
+    NotConverged {
+        /// Iterations made.
+        iterations: usize,
+        /// The largest relative residual of the wanted pairs at the end.
+        residual: f64,
+        /// The tolerance asked for.
+        tol: f64,
     },
 }
 

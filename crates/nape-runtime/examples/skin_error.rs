@@ -5,7 +5,11 @@
 //! skin frames in PATH (raw little-endian f64) and reuses them when PATH exists;
 //! `NAPE_REFERENCE_SUBSTEPS` (32) and `NAPE_REFERENCE_NEWTON` (20) change the reference
 //! (1 and 0: the direct solve at the same step, to isolate a solver's own error);
-//! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps.
+//! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps;
+//! `NAPE_MODES=r` and `NAPE_REFERENCE_MODES=r` run the tested setting and the reference with
+//! reduced FE pieces (`Options::reduced_modes`); `NAPE_JAW_FORCE=F` pushes the body named
+//! `mandible` up with F newtons at its centre of mass in both runs (a stand-in for jaw-closing
+//! tone, docs/runtime.md "Reduced FE pieces").
 
 use nape_runtime::{Integrator, Options, World};
 
@@ -53,6 +57,12 @@ fn run(
     substeps: usize,
 ) -> Result<Vec<Vec<[f64; 3]>>, Box<dyn std::error::Error>> {
     let mut world = World::new(model, options)?;
+    if let Ok(f) = std::env::var("NAPE_JAW_FORCE") {
+        let f: f64 = f.parse()?;
+        if let Some(b) = model.bodies.iter().position(|b| b.name == "mandible") {
+            world.set_body_force(b, [0.0, 0.0, f])?;
+        }
+    }
     let mut out = Vec::new();
     let mut skin = Vec::new();
     for f in 0..frames {
@@ -88,6 +98,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         newton_iterations: env_or("NAPE_REFERENCE_NEWTON", 20),
         newton_tolerance: 1e-9,
         end_of_step_evaluation: false,
+        reduced_modes: env_or("NAPE_REFERENCE_MODES", 0),
         ..Options::default()
     };
     let cache = std::env::var("NAPE_REFERENCE").ok();
@@ -123,6 +134,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         newton_tolerance: 1e-9,
         linear_solver,
         end_of_step_evaluation: false,
+        reduced_modes: env_or("NAPE_MODES", 0),
         ..Options::default()
     };
     let k = env_or("NAPE_TEST_SUBSTEPS", 1);

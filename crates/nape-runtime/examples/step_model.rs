@@ -1,7 +1,8 @@
 //! Loads a baked model (`.nape`) and steps its scene, printing the model's size and the
 //! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
 //! [STEPS] [dt] [be|tr] [direct|stale:N] [newton] [threads] [end|noend]` (`NAPE_STALE_TOL`
-//! sets the stale factor's GMRES tolerance, default 1e-8; `NAPE_WARP` warps it). The runtime
+//! sets the stale factor's GMRES tolerance, default 1e-8; `NAPE_WARP` warps it; `NAPE_MODES=r`
+//! reduces the FE pieces to a frame and r modes each, `Options::reduced_modes`). The runtime
 //! library itself reads no files; this example does, through `nape_format::read_file`.
 
 use std::time::Instant;
@@ -69,6 +70,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         threads,
         end_of_step_evaluation: end_eval,
         warp_stale_factor: std::env::var("NAPE_WARP").is_ok(),
+        reduced_modes: std::env::var("NAPE_MODES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0),
         ..Options::default()
     };
     let mut world = World::new(&model, options)?;

@@ -61,6 +61,9 @@ use crate::math::{
 };
 use crate::spring::{self, Spring};
 
+#[cfg(feature = "fem")]
+mod reduced;
+
 /// Why a model could not be loaded or a step failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RuntimeError {
@@ -199,6 +202,12 @@ pub struct Options {
     /// [`World::energy`] and the line forces are those of the start of the last step.
     /// Trapezoidal needs the forces at the start of each step either way.
     pub end_of_step_evaluation: bool,
+    /// Reduce every connected FE piece to a floating rigid frame plus its this many lowest
+    /// vibration modes (0, the default: the full corotated FE model). The piece's elements
+    /// are then not evaluated: each mode is an oscillator of the piece's linear stiffness in
+    /// its frame, and springs and anchors on its nodes act on the frame and the modes
+    /// (docs/runtime.md, "Reduced FE pieces"). A piece has at most `3 n − 6` modes.
+    pub reduced_modes: usize,
 }
 
 impl Default for Options {
@@ -218,6 +227,7 @@ impl Default for Options {
             warp_stale_factor: false,
             post_stabilization: true,
             end_of_step_evaluation: false,
+            reduced_modes: 0,
         }
     }
 }
@@ -287,6 +297,9 @@ enum Point {
         idx: [u32; fem::MAX_NODES],
         w: [f64; fem::MAX_NODES],
     },
+    /// A point of a reduced FE piece (an index into `World::embedded`).
+    #[cfg(feature = "fem")]
+    Reduced(usize),
 }
 
 #[derive(Clone, Debug)]
@@ -459,6 +472,23 @@ pub struct World {
     body_rot_factor: Vec<Matrix3<f64>>,
     /// Per simulated skin particle, whose rotation it takes: a particle or a body.
     skin_carrier: Vec<(usize, Carrier)>,
+    /// The model's bodies (the first of `bodies`; the reduced pieces' frames follow).
+    model_bodies: usize,
+    /// Leading particles without unknowns of their own (the nodes of reduced FE pieces):
+    /// particle `p ≥ shift` has the unknowns `3 (p − shift) ..`.
+    shift: usize,
+    /// Reduced FE pieces ([`Options::reduced_modes`]).
+    #[cfg(feature = "fem")]
+    pieces: Vec<reduced::Piece>,
+    /// Points embedded in reduced pieces.
+    #[cfg(feature = "fem")]
+    embedded: Vec<reduced::EmbeddedPoint>,
+    /// Per particle, its reduced piece and index there (empty without reduction).
+    #[cfg(feature = "fem")]
+    reduced_owner: Vec<Option<(usize, usize)>>,
+    /// External forces on nodes of reduced pieces: (particle, its point, force).
+    #[cfg(feature = "fem")]
+    external_nodes: Vec<(usize, usize, Vector3<f64>)>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -962,6 +992,16 @@ impl World {
             node_rot_factor: vec![Matrix3::identity(); np],
             body_rot_factor: Vec::new(),
             skin_carrier: Vec::new(),
+            model_bodies: model.bodies.len(),
+            shift: 0,
+            #[cfg(feature = "fem")]
+            pieces: Vec::new(),
+            #[cfg(feature = "fem")]
+            embedded: Vec::new(),
+            #[cfg(feature = "fem")]
+            reduced_owner: Vec::new(),
+            #[cfg(feature = "fem")]
+            external_nodes: Vec::new(),
         };
         for (v, sp) in skin_particle.iter().enumerate() {
             let Some(p) = sp else { continue };
@@ -979,11 +1019,16 @@ impl World {
             .map(|b| b.rot.to_rotation_matrix().into_inner())
             .collect();
         world.free_components = world.find_free_components();
+        #[cfg(feature = "fem")]
+        if world.options.reduced_modes > 0 {
+            world.reduce_pieces(model)?;
+        }
         world.pose_kinematic(0.0, None);
         world.update_activations(0.0);
         world.bodies0 = world.bodies.clone();
 
         // The pattern: one collecting pass of the assembly, then the constraint rows.
+        let ndof = world.ndof;
         let n = ndof + nrows;
         if n > 0 {
             let mut asm = Assembly::collect(n);
@@ -1146,7 +1191,24 @@ impl World {
                 self.x.len()
             )));
         }
-        self.set_external(3 * particle, force)
+        #[cfg(feature = "fem")]
+        if let Some(Some((piece, local))) = self.reduced_owner.get(particle).copied() {
+            if force.iter().any(|f| !f.is_finite()) {
+                return Err(RuntimeError::Input(format!(
+                    "external force {force:?} is not finite"
+                )));
+            }
+            match self.external_nodes.iter_mut().find(|e| e.0 == particle) {
+                Some(e) => e.2 = v3(force),
+                None => {
+                    let point = self.node_point(piece, local);
+                    self.external_nodes.push((particle, point, v3(force)));
+                }
+            }
+            self.invalidate();
+            return Ok(());
+        }
+        self.set_external(self.pdof(particle), force)
     }
 
     /// Applies a constant external force (N, world frame) at the centre of mass of dynamic
@@ -1163,6 +1225,8 @@ impl World {
     /// Removes every external force.
     pub fn clear_external_forces(&mut self) {
         self.external.clear();
+        #[cfg(feature = "fem")]
+        self.external_nodes.clear();
         self.invalidate();
     }
 
@@ -1234,6 +1298,7 @@ impl World {
         particle: usize,
         v: [f64; 3],
     ) -> Result<(), RuntimeError> {
+        self.settable(particle)?;
         match self.v.get_mut(particle) {
             Some(p) => {
                 *p = v3(v);
@@ -1250,6 +1315,7 @@ impl World {
         particle: usize,
         x: [f64; 3],
     ) -> Result<(), RuntimeError> {
+        self.settable(particle)?;
         match self.x.get_mut(particle) {
             Some(p) => {
                 *p = v3(x);
@@ -1297,7 +1363,7 @@ impl World {
 
     /// Number of rigid bodies (the model's, in its order).
     pub fn body_count(&self) -> usize {
-        self.bodies.len()
+        self.model_bodies
     }
 
     /// Number of joints.
@@ -1419,6 +1485,11 @@ impl World {
         match p {
             Point::Fixed(x) => *x,
             Point::Body { body, r } => self.bodies[*body].point(r),
+            #[cfg(feature = "fem")]
+            Point::Reduced(e) => {
+                let (b, s, _) = self.embedded_offset(*e);
+                b.point(&s)
+            }
             Point::Particles { n, idx, w } => {
                 let mut s = Vector3::zeros();
                 for k in 0..*n {
@@ -1433,6 +1504,11 @@ impl World {
         match p {
             Point::Fixed(_) => Vector3::zeros(),
             Point::Body { body, r } => self.bodies[*body].point_velocity(r),
+            #[cfg(feature = "fem")]
+            Point::Reduced(e) => {
+                let (b, s, sd) = self.embedded_offset(*e);
+                b.point_velocity(&s) + b.rot * sd
+            }
             Point::Particles { n, idx, w } => {
                 let mut s = Vector3::zeros();
                 for k in 0..*n {
@@ -1534,13 +1610,44 @@ impl World {
                     self.terms.push(Term { dof, cols: 6, j });
                 }
             }
+            #[cfg(feature = "fem")]
+            Point::Reduced(e) => {
+                let (b, s, _) = self.embedded_offset(e);
+                let (dof, rot) = (b.dof.unwrap_or(0), b.rot.to_rotation_matrix().into_inner());
+                let mut j = Matrix3x6::zeros();
+                j.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&(Matrix3::identity() * sign));
+                j.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-(rot * skew(&s)) * sign));
+                self.terms.push(Term { dof, cols: 6, j });
+                let ep = &self.embedded[e];
+                let piece = &self.pieces[ep.piece];
+                let r = piece.modes();
+                for k0 in (0..r).step_by(6) {
+                    let cols = (r - k0).min(6);
+                    let mut j = Matrix3x6::zeros();
+                    for k in 0..cols {
+                        let col = Vector3::new(
+                            ep.phi[k0 + k],
+                            ep.phi[r + k0 + k],
+                            ep.phi[2 * r + k0 + k],
+                        );
+                        j.set_column(k, &(rot * col * sign));
+                    }
+                    self.terms.push(Term {
+                        dof: piece.qdof + k0,
+                        cols,
+                        j,
+                    });
+                }
+            }
             Point::Particles { n, idx, w } => {
                 for k in 0..n {
                     let mut j = Matrix3x6::zeros();
                     j.fixed_view_mut::<3, 3>(0, 0)
                         .copy_from(&(Matrix3::identity() * (w[k] * sign)));
                     self.terms.push(Term {
-                        dof: 3 * idx[k] as usize,
+                        dof: self.pdof(idx[k] as usize),
                         cols: 3,
                         j,
                     });
@@ -1563,9 +1670,28 @@ impl World {
                     }
                 }
             }
+            #[cfg(feature = "fem")]
+            Point::Reduced(e) => {
+                let (b, s, _) = self.embedded_offset(e);
+                let local = b.rot.inverse() * f;
+                let torque = s.cross(&local);
+                if let Some(dof) = b.dof {
+                    for c in 0..3 {
+                        self.force[dof + c] += f[c];
+                        self.force[dof + 3 + c] += torque[c];
+                    }
+                }
+                let ep = &self.embedded[e];
+                let piece = &self.pieces[ep.piece];
+                let r = piece.modes();
+                for k in 0..r {
+                    self.force[piece.qdof + k] +=
+                        ep.phi[k] * local.x + ep.phi[r + k] * local.y + ep.phi[2 * r + k] * local.z;
+                }
+            }
             Point::Particles { n, idx, w } => {
                 for k in 0..n {
-                    let d = 3 * idx[k] as usize;
+                    let d = self.pdof(idx[k] as usize);
                     for c in 0..3 {
                         self.force[d + c] += w[k] * f[c];
                     }
@@ -1627,17 +1753,18 @@ impl World {
         let mut kinetic = 0.0;
         // Masses and gravity.
         // Rayleigh's α M term with the system's (the model's) masses, once per particle.
-        for p in 0..self.x.len() {
+        for p in self.shift..self.x.len() {
             let m = self.mass[p];
             let am = self.alpha[p] * m;
+            let d = self.pdof(p);
             for c in 0..3 {
-                self.force[3 * p + c] += m * g[c] - am * self.v[p][c];
+                self.force[d + c] += m * g[c] - am * self.v[p][c];
             }
             potential -= m * g.dot(&self.x[p]);
             kinetic += 0.5 * m * self.v[p].norm_squared();
             if let Some((a, hth)) = asm.as_mut() {
                 for c in 0..3 {
-                    a.add(3 * p + c, 3 * p + c, m + *hth * am);
+                    a.add(d + c, d + c, m + *hth * am);
                 }
             }
         }
@@ -1645,6 +1772,11 @@ impl World {
             for c in 0..3 {
                 self.force[dof + c] += f[c];
             }
+        }
+        #[cfg(feature = "fem")]
+        for e in 0..self.external_nodes.len() {
+            let (_, point, f) = self.external_nodes[e];
+            self.apply_force(point, &f);
         }
         for b in &self.bodies {
             let Some(dof) = b.dof else { continue };
@@ -1664,8 +1796,10 @@ impl World {
                 }
             }
         }
-        // FE elements.
+        // FE elements, and the reduced pieces' frames and modes.
         self.evaluate_fe(&mut asm, energy, delta, &mut potential);
+        #[cfg(feature = "fem")]
+        self.evaluate_pieces(&mut asm, delta, &mut potential, &mut kinetic);
         // Springs and actuators.
         let mut terms = std::mem::take(&mut self.terms);
         let lines = self.springs.len() + self.actuators.len();
@@ -1695,6 +1829,10 @@ impl World {
             self.apply_force(line.a, &lf.forces[0]);
             self.apply_force(line.b, &lf.forces[1]);
             if let Some((a, hth)) = asm.as_mut() {
+                #[cfg(feature = "fem")]
+                for (end, f) in [(line.a, lf.forces[0]), (line.b, lf.forces[1])] {
+                    self.stamp_frame_geometric(end, &f, a, *hth, delta);
+                }
                 let d = xb - xa;
                 let len = d.norm();
                 let nrm = if len >= spring::MIN_LENGTH {
@@ -2196,10 +2334,9 @@ impl World {
         let mut info = if fresh || !self.options.warp_stale_factor {
             gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget)
         } else {
-            let q: Vec<Matrix3<f64>> = self
-                .node_rot
+            let q: Vec<Matrix3<f64>> = self.node_rot[self.shift..]
                 .iter()
-                .zip(&self.node_rot_factor)
+                .zip(&self.node_rot_factor[self.shift..])
                 .map(|(now, then)| now * then.transpose())
                 .collect();
             let body_q: Vec<(usize, Matrix3<f64>)> = self
@@ -2261,6 +2398,15 @@ impl World {
             b.pos = b0.pos + (b0.v * (1.0 - theta) + b.v * theta) * h;
             b.rot = b0.rot * exp_map(&((b0.w * (1.0 - theta) + b.w * theta) * h));
         }
+        #[cfg(feature = "fem")]
+        if !self.pieces.is_empty() {
+            for p in &mut self.pieces {
+                for k in 0..p.values.len() {
+                    p.q[k] = p.q0[k] + (p.qd0[k] * (1.0 - theta) + p.qd[k] * theta) * h;
+                }
+            }
+            self.sync_pieces();
+        }
     }
 
     /// The state was changed from outside: the cached start-of-step forces and the energy
@@ -2274,6 +2420,14 @@ impl World {
         self.x.copy_from_slice(&self.x0);
         self.v.copy_from_slice(&self.v0);
         self.bodies.clone_from(&self.bodies0);
+        #[cfg(feature = "fem")]
+        if !self.pieces.is_empty() {
+            for p in &mut self.pieces {
+                p.q.clone_from(&p.q0);
+                p.qd.clone_from(&p.qd0);
+            }
+            self.sync_pieces();
+        }
         self.force0_valid = false;
     }
 
@@ -2299,6 +2453,11 @@ impl World {
         self.x0.copy_from_slice(&self.x);
         self.v0.copy_from_slice(&self.v);
         self.bodies0.clone_from(&self.bodies);
+        #[cfg(feature = "fem")]
+        for p in &mut self.pieces {
+            p.q0.clone_from(&p.q);
+            p.qd0.clone_from(&p.qd);
+        }
         let closed_before = self.is_closed();
 
         // Kinematic bodies and activations at the end of the step.
@@ -2378,10 +2537,10 @@ impl World {
             }
             self.asm = asm;
             // Residual R = h [(1 − θ) f₀ + θ f] − M (v − v₀) + gyroscopic.
-            for p in 0..self.x.len() {
+            for p in self.shift..self.x.len() {
                 let m = self.mass[p];
                 for c in 0..3 {
-                    let d = 3 * p + c;
+                    let d = self.pdof(p) + c;
                     rhs[d] = h * ((1.0 - theta) * self.force0[d] + theta * self.force[d])
                         - m * (self.v[p][c] - self.v0[p][c]);
                     if first {
@@ -2405,6 +2564,17 @@ impl World {
                 if first {
                     for c in 0..6 {
                         rhs[dof + c] -= hth * self.kd[dof + c];
+                    }
+                }
+            }
+            #[cfg(feature = "fem")]
+            for p in &self.pieces {
+                for k in 0..p.modes() {
+                    let d = p.qdof + k;
+                    rhs[d] = h * ((1.0 - theta) * self.force0[d] + theta * self.force[d])
+                        - (p.qd[k] - p.qd0[k]);
+                    if first {
+                        rhs[d] -= hth * self.kd[d];
                     }
                 }
             }
@@ -2460,9 +2630,9 @@ impl World {
             }
             // Update the velocities.
             let mut update: f64 = 0.0;
-            for p in 0..self.x.len() {
+            for p in self.shift..self.x.len() {
                 for c in 0..3 {
-                    let dv = sol[3 * p + c];
+                    let dv = sol[self.pdof(p) + c];
                     self.v[p][c] += dv;
                     update = update.max(dv.abs() * hth);
                 }
@@ -2476,6 +2646,16 @@ impl World {
                     update = update
                         .max(sol[dof + c].abs() * hth)
                         .max(sol[dof + 3 + c].abs() * hth);
+                }
+            }
+            #[cfg(feature = "fem")]
+            for p in &mut self.pieces {
+                // Modal coordinates are m·√kg: over √(piece mass) they are node displacements.
+                let scale = hth / p.mass.sqrt();
+                for k in 0..p.values.len() {
+                    let dq = sol[p.qdof + k];
+                    p.qd[k] += dq;
+                    update = update.max(dq.abs() * scale);
                 }
             }
             report.solves = it + 1;
@@ -2641,13 +2821,43 @@ impl World {
                 || (b.v.norm_squared() == 0.0 && b.w.norm_squared() == 0.0)
         }) && self.activation.iter().all(|&a| a == 0.0)
             && self.external.is_empty()
+            && self.has_no_node_forces()
+    }
+
+    /// The first unknown of particle `p` (`p ≥ shift`: not a node of a reduced piece).
+    #[inline]
+    fn pdof(&self, p: usize) -> usize {
+        3 * (p - self.shift)
+    }
+
+    #[cfg(feature = "fem")]
+    fn has_no_node_forces(&self) -> bool {
+        self.external_nodes.is_empty()
+    }
+
+    #[cfg(not(feature = "fem"))]
+    fn has_no_node_forces(&self) -> bool {
+        true
+    }
+
+    /// Refuses to set the state of a node of a reduced piece (its motion is its piece's).
+    fn settable(&self, particle: usize) -> Result<(), RuntimeError> {
+        #[cfg(feature = "fem")]
+        if let Some(Some((piece, _))) = self.reduced_owner.get(particle) {
+            return Err(RuntimeError::Input(format!(
+                "particle {particle} is a node of reduced FE piece {piece} (Options::reduced_modes): \
+                 its position and velocity follow the piece's frame and modes"
+            )));
+        }
+        let _ = particle;
+        Ok(())
     }
 
     fn velocity_vector(&self) -> Vec<f64> {
         let mut v = vec![0.0; self.ndof];
-        for p in 0..self.x.len() {
+        for p in self.shift..self.x.len() {
             for c in 0..3 {
-                v[3 * p + c] = self.v[p][c];
+                v[self.pdof(p) + c] = self.v[p][c];
             }
         }
         for b in &self.bodies {
@@ -2657,6 +2867,10 @@ impl World {
                     v[dof + 3 + c] = b.w[c];
                 }
             }
+        }
+        #[cfg(feature = "fem")]
+        for p in &self.pieces {
+            v[p.qdof..p.qdof + p.qd.len()].copy_from_slice(&p.qd);
         }
         v
     }
@@ -2681,6 +2895,14 @@ impl World {
             if b.dof.is_some() {
                 speed = speed.max(b.v.norm());
             }
+        }
+        #[cfg(feature = "fem")]
+        if self
+            .pieces
+            .iter()
+            .any(|p| p.q.iter().chain(&p.qd).any(|x| !x.is_finite()))
+        {
+            return Err(RuntimeError::NonFinite);
         }
         if speed > self.options.max_speed {
             return Err(RuntimeError::Exploded {

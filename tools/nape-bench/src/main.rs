@@ -59,6 +59,11 @@ struct Args {
     /// Newton iterations to run (0: one linearized solve).
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
     newton: Vec<usize>,
+    /// FE models to run: 0 the full corotated FE model, N > 0 every FE piece reduced to a
+    /// frame and its N lowest modes (`Options::reduced_modes`); errors are against the
+    /// reference of the full model either way.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    modes: Vec<usize>,
     /// Reference steps per dt.
     #[arg(long, default_value_t = 32)]
     reference_substeps: usize,
@@ -77,6 +82,9 @@ struct Args {
     /// Models of the scaling table instead of phantom bakes (repeat the option).
     #[arg(long)]
     scaling_model: Vec<PathBuf>,
+    /// FE model of the scaling table, as one value of --modes.
+    #[arg(long, default_value_t = 0)]
+    scaling_modes: usize,
     /// Timed steps per model of the scaling table.
     #[arg(long, default_value_t = 30)]
     scaling_steps: usize,
@@ -115,9 +123,13 @@ fn check_args(args: &Args) -> Result<(), BenchError> {
             "--dt and --seconds must be positive".into(),
         ));
     }
-    if args.threads.is_empty() || args.threads.contains(&0) || args.newton.is_empty() {
+    if args.threads.is_empty()
+        || args.threads.contains(&0)
+        || args.newton.is_empty()
+        || args.modes.is_empty()
+    {
         return Err(BenchError::Usage(
-            "--threads needs counts of at least 1 and --newton at least one value".into(),
+            "--threads needs counts of at least 1, --newton and --modes at least one value".into(),
         ));
     }
     if args.reference_substeps == 0 || args.scaling_steps == 0 {
@@ -226,6 +238,7 @@ fn run(args: &Args) -> Result<Report, BenchError> {
         Setting {
             threads: 1,
             newton_iterations: 0,
+            reduced_modes: 0,
         }
         .options(),
     )
@@ -257,9 +270,12 @@ fn run(args: &Args) -> Result<Report, BenchError> {
         .threads
         .iter()
         .flat_map(|&threads| {
-            args.newton.iter().map(move |&newton_iterations| Setting {
-                threads,
-                newton_iterations,
+            args.newton.iter().flat_map(move |&newton_iterations| {
+                args.modes.iter().map(move |&reduced_modes| Setting {
+                    threads,
+                    newton_iterations,
+                    reduced_modes,
+                })
             })
         })
         .collect();
@@ -273,8 +289,10 @@ fn run(args: &Args) -> Result<Report, BenchError> {
     let mut runs = Vec::new();
     for setting in settings_run {
         bar.set_message(format!(
-            "timing {} thread(s), Newton {}",
-            setting.threads, setting.newton_iterations
+            "timing {} thread(s), Newton {}, {}",
+            setting.threads,
+            setting.newton_iterations,
+            setting.fe_label()
         ));
         runs.push(speed::run(
             &model,
@@ -345,7 +363,14 @@ fn scaling_table(
                 n.to_string_lossy().into_owned()
             });
             let s = spinner(progress, format!("timing {label}"));
-            let point = scaling::measure(f, label.clone(), None, args.dt, args.scaling_steps);
+            let point = scaling::measure(
+                f,
+                label.clone(),
+                None,
+                args.dt,
+                args.scaling_steps,
+                args.scaling_modes,
+            );
             record(label, point);
             s.finish_and_clear();
         }
@@ -365,7 +390,14 @@ fn scaling_table(
             )
             .and_then(|f| {
                 s.set_message(format!("phantom resolution {r}: timing"));
-                scaling::measure(&f, label.clone(), Some(r), args.dt, args.scaling_steps)
+                scaling::measure(
+                    &f,
+                    label.clone(),
+                    Some(r),
+                    args.dt,
+                    args.scaling_steps,
+                    args.scaling_modes,
+                )
             });
             record(label, point);
             s.finish_and_clear();
@@ -382,6 +414,7 @@ fn scaling_table(
         exponent_factor,
         clock: clock.to_string(),
         failures,
+        reduced_modes: args.scaling_modes,
     }))
 }
 

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use crate::reference::{ReferenceSettings, Source};
 use crate::scaling::Point;
-use crate::speed::RunResult;
+use crate::speed::{RunResult, Setting};
 
 /// Issue 6's target: steps per second on one thread...
 pub const TARGET_STEPS_PER_SECOND: f64 = 300.0;
@@ -117,6 +117,8 @@ pub struct Scaling {
     pub exponent_factor: Option<f64>,
     /// The clock the exponent is of (`on-CPU` or `wall`).
     pub clock: String,
+    /// `Options::reduced_modes` of the runs (0: the full FE model).
+    pub reduced_modes: usize,
 }
 
 /// Everything one benchmark measured.
@@ -254,11 +256,11 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "| threads | Newton iterations | solves per step | steps/s (wall) | steps per CPU s \
-             (stepping thread) | CPU ms per step (all threads) | median step (wall ms) | RMS \
-             skin error (mm) | max skin error (mm) |"
+            "| FE model | threads | Newton iterations | solves per step | steps/s (wall) | steps \
+             per CPU s (stepping thread) | CPU ms per step (all threads) | median step (wall ms) \
+             | RMS skin error (mm) | max skin error (mm) |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
         for run in &self.runs {
             let newton = if run.setting.newton_iterations == 0 {
                 "0 (one linearized solve)".to_string()
@@ -267,7 +269,8 @@ impl Report {
             };
             let _ = writeln!(
                 s,
-                "| {} | {newton} | {:.2} | {:.1} | {} | {} | {:.2} | {:.4} | {:.3} |",
+                "| {} | {} | {newton} | {:.2} | {:.1} | {} | {} | {:.2} | {:.4} | {:.3} |",
+                run.setting.fe_label(),
                 run.setting.threads,
                 run.solves_per_step,
                 run.steps_per_wall_second(),
@@ -289,9 +292,10 @@ impl Report {
                     .steps_per_cpu_second()
                     .unwrap_or(b.steps_per_wall_second());
                 format!(
-                    "the fastest one-thread setting within {TARGET_RMS_MM} mm RMS is Newton {} at \
-                     {cpu:.1} steps per CPU second (RMS {:.3} mm): {}",
+                    "the fastest one-thread setting within {TARGET_RMS_MM} mm RMS is Newton {} \
+                     ({}) at {cpu:.1} steps per CPU second (RMS {:.3} mm): {}",
                     b.setting.newton_iterations,
+                    b.setting.fe_label(),
                     b.error.rms_mm,
                     if cpu >= TARGET_STEPS_PER_SECOND {
                         "met"
@@ -311,8 +315,14 @@ impl Report {
             let _ = writeln!(s, "## Step time over model size\n");
             let _ = writeln!(
                 s,
-                "Backward Euler, one linearized solve, one thread, dt = {:.5} s; each model's \
-                 scene stepped {} times after 2 untimed steps.\n",
+                "Backward Euler, one linearized solve, one thread, {}, dt = {:.5} s; each \
+                 model's scene stepped {} times after 2 untimed steps.\n",
+                Setting {
+                    threads: 1,
+                    newton_iterations: 0,
+                    reduced_modes: sc.reduced_modes,
+                }
+                .fe_label(),
                 self.dt,
                 sc.points.first().map_or(0, |p| p.steps)
             );

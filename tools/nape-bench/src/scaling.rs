@@ -50,6 +50,7 @@ pub fn measure(
     resolution: Option<u32>,
     dt: f64,
     steps: usize,
+    reduced_modes: usize,
 ) -> Result<Point, BenchError> {
     let model = nape_format::read_file(file).map_err(|e| BenchError::Model {
         path: file.to_path_buf(),
@@ -59,6 +60,7 @@ pub fn measure(
     let setting = Setting {
         threads: 1,
         newton_iterations: 0,
+        reduced_modes,
     };
     let mut world =
         World::new(&model, setting.options()).map_err(|source| BenchError::Runtime {
@@ -154,11 +156,14 @@ mod tests {
         let dir = tempfile::tempdir().expect("tempdir");
         let file = dir.path().join("s.nape");
         nape_format::write_file(&nape_format::sample::sample_model(), &file).expect("write");
-        let p = measure(&file, "sample".into(), None, 1.0 / 60.0, 3).expect("measure");
+        let p = measure(&file, "sample".into(), None, 1.0 / 60.0, 3, 0).expect("measure");
         assert!(p.unknowns > 0 && p.factor_entries >= p.unknowns, "{p:?}");
         assert!(p.wall_ms_per_step > 0.0 && p.wall_ms_per_step.is_finite());
-        let e =
-            measure(&dir.path().join("none.nape"), "x".into(), None, 0.1, 1).expect_err("missing");
+        // Reduced: the FE nodes' unknowns are replaced by a frame and modes per piece.
+        let r = measure(&file, "sample".into(), None, 1.0 / 60.0, 3, 4).expect("reduced");
+        assert!(r.unknowns < p.unknowns, "{r:?} vs {p:?}");
+        let e = measure(&dir.path().join("none.nape"), "x".into(), None, 0.1, 1, 0)
+            .expect_err("missing");
         assert!(e.to_string().contains("none.nape"), "{e}");
     }
 }

@@ -19,15 +19,28 @@ pub struct Setting {
     pub threads: usize,
     /// `Options::newton_iterations` (0: one linearized solve per step).
     pub newton_iterations: usize,
+    /// `Options::reduced_modes` (0: the full FE model; else each FE piece as a frame and
+    /// this many modes).
+    pub reduced_modes: usize,
 }
 
 impl Setting {
+    /// How the FE bodies are simulated: `full FE` or `reduced, N modes`.
+    pub fn fe_label(&self) -> String {
+        if self.reduced_modes == 0 {
+            "full FE".into()
+        } else {
+            format!("reduced, {} modes", self.reduced_modes)
+        }
+    }
+
     /// The runtime options: backward Euler, direct solve, the default Newton tolerance.
     pub fn options(&self) -> Options {
         Options {
             integrator: Integrator::BackwardEuler,
             newton_iterations: self.newton_iterations,
             threads: self.threads,
+            reduced_modes: self.reduced_modes,
             ..Options::default()
         }
     }
@@ -129,8 +142,10 @@ pub fn run(
     bar: &indicatif::ProgressBar,
 ) -> Result<RunResult, BenchError> {
     let what = format!(
-        "run with {} thread(s), {} Newton iteration(s)",
-        setting.threads, setting.newton_iterations
+        "run with {} thread(s), {} Newton iteration(s), {}",
+        setting.threads,
+        setting.newton_iterations,
+        setting.fe_label()
     );
     let mut world = World::new(model, setting.options()).map_err(|source| BenchError::Runtime {
         what: what.clone(),

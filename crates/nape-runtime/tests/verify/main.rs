@@ -14,6 +14,7 @@ mod mass;
 mod oscillator;
 mod patch;
 mod patch_world;
+mod reduced;
 mod rigid;
 mod statics;
 mod world;

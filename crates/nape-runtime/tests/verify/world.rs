@@ -300,7 +300,7 @@ fn kinematic_bodies_follow_the_joint_tracks() {
 }
 
 /// A box of hexes hanging from zero-length constraint springs on its top nodes.
-fn hanging_box(k: f64) -> (Model, crate::common::Mesh, Vec<usize>) {
+pub(crate) fn hanging_box(k: f64) -> (Model, crate::common::Mesh, Vec<usize>) {
     hanging_box_n([4, 2, 2], k)
 }
 
@@ -376,8 +376,10 @@ fn an_fe_piece_that_nothing_holds_is_reported_and_falls() {
     assert!((v - want).abs() < 1e-6 * want.abs(), "{v} vs {want}");
 }
 
-#[test]
-fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium() {
+/// Steps the hanging box (2e3 N/m springs) for 4 s with `options` and returns the largest
+/// node difference from the linear static solution, that solution's largest displacement,
+/// the world and the model.
+pub(crate) fn hanging_box_static_gap(options: Options) -> (f64, f64, World, Model) {
     let k = 2.0e3;
     let (model, mesh, top) = hanging_box(k);
     let elements = mesh.elements(&MUSCLE);
@@ -393,9 +395,7 @@ fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium
         }
     }
     let u = kk.lu().solve(&f).unwrap();
-    let mut opts = options(Integrator::BackwardEuler, 10);
-    opts.newton_tolerance = 1e-14;
-    let mut world = World::new(&model, opts).unwrap();
+    let mut world = World::new(&model, options).unwrap();
     for _ in 0..400 {
         world.step(0.01).unwrap();
     }
@@ -407,14 +407,22 @@ fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium
             err = err.max((d[c] - u[3 * i + c]).abs());
         }
     }
-    let scale = u.amax();
+    (err, u.amax(), world, model)
+}
+
+#[test]
+fn fe_body_hanging_from_constraint_springs_reaches_the_linear_static_equilibrium() {
+    let mut opts = options(Integrator::BackwardEuler, 10);
+    opts.newton_tolerance = 1e-14;
+    let (err, scale, world, model) = hanging_box_static_gap(opts);
+    let springs = model.springs.len();
     println!(
         "hanging box: largest displacement {scale:.4e} m, difference from linear static {err:.3e} m"
     );
     assert!(err < 1e-4 * scale, "{err} vs {scale}");
     // The springs carry the weight: the vertical components of their tensions.
     let weight: f64 = 9.8 * model.fe_bodies[0].node_masses.iter().sum::<f64>();
-    let carried: f64 = (0..top.len())
+    let carried: f64 = (0..springs)
         .map(|s| {
             let a = Vector3::from(world.anchor_position(2 * s));
             let b = Vector3::from(world.anchor_position(2 * s + 1));

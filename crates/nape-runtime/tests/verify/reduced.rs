@@ -1,0 +1,187 @@
+//! Reduced FE pieces (`Options::reduced_modes`: a floating frame plus the lowest free–free
+//! modes of each piece) against the full FE model and against exact solutions: with every
+//! mode the hanging box reaches the full model's linear static equilibrium, fewer modes
+//! approach it, a free piece falls as a rigid body without deforming, trapezoidal keeps the
+//! energy of a vibrating reduced bar, and the nodes' state cannot be set from outside.
+
+use nalgebra::Vector3;
+use nape_runtime::{Integrator, Options, RuntimeError, World};
+
+use crate::world::{hanging_box, hanging_box_static_gap};
+
+fn reduced(modes: usize, integrator: Integrator, newton: usize) -> Options {
+    Options {
+        integrator,
+        newton_iterations: newton,
+        newton_tolerance: 1e-14,
+        end_of_step_evaluation: true,
+        reduced_modes: modes,
+        ..Options::default()
+    }
+}
+
+/// Largest node difference from the linear static solution of the hanging box, and the
+/// solution's largest displacement. The springs are soft, as the neck's soft constraints:
+/// their stretch makes most of the displacement and the box's deformation the rest.
+/// (Clamped by stiff springs, the box deforms in shapes that its lowest free–free modes do
+/// not contain: with 1e7 N/m, 12 modes miss 98 % of the static displacement;
+/// docs/runtime.md, "Reduced FE pieces".)
+fn hanging_box_static_error(modes: usize) -> (f64, f64) {
+    let (err, scale, _, _) = hanging_box_static_gap(reduced(modes, Integrator::BackwardEuler, 10));
+    (err, scale)
+}
+
+#[test]
+fn a_reduced_box_approaches_the_linear_static_equilibrium_as_modes_are_added() {
+    let mut errors = Vec::new();
+    for modes in [3, 12, 1000] {
+        let (err, scale) = hanging_box_static_error(modes);
+        println!(
+            "hanging box, {modes} modes (capped at 3n - 6): largest difference from the full linear static solution {err:.3e} m (displacement {scale:.3e} m)"
+        );
+        errors.push((err, scale));
+    }
+    // Every mode: the full linear model in the frame (the frame's rotation is ~1e-4 rad).
+    let (all, scale) = errors[2];
+    assert!(all < 1e-3 * scale, "{all} vs {scale}");
+    // Fewer modes: a stiffer box, converging towards it.
+    assert!(errors[0].0 > errors[1].0, "{errors:?}");
+    assert!(errors[1].0 > all, "{errors:?}");
+    assert!(errors[1].0 < 0.02 * scale, "{errors:?}");
+}
+
+#[test]
+fn a_free_reduced_piece_falls_as_a_rigid_body() {
+    let (mut model, _, _) = hanging_box(2.0e3);
+    model.springs = Default::default();
+    model.anchors.clear();
+    let rest: Vec<Vector3<f64>> = model.fe_bodies[0]
+        .nodes
+        .iter()
+        .map(|p| Vector3::from(*p))
+        .collect();
+    let mut world = World::new(&model, reduced(12, Integrator::BackwardEuler, 0)).unwrap();
+    for _ in 0..30 {
+        world.step(0.01).unwrap();
+    }
+    // Backward Euler with Rayleigh α = 20 1/s: v = g (1 − (1 + α h)^−n) / α, every node.
+    let want = -9.8 * (1.0 - (1.0f64 + 20.0 * 0.01).powi(-30)) / 20.0;
+    let x = world.fe_nodes(0);
+    let drop = x[0] - rest[0];
+    for (i, v) in world.particle_velocities()[..rest.len()].iter().enumerate() {
+        assert!(
+            (v.z - want).abs() < 1e-9 * want.abs(),
+            "node {i}: {} vs {want}",
+            v.z
+        );
+        assert!(v.x.abs() + v.y.abs() < 1e-12, "node {i}: {v:?}");
+        let d = x[i] - rest[i];
+        assert!(
+            (d - drop).norm() < 1e-12,
+            "node {i} moved {d:?}, node 0 {drop:?}"
+        );
+    }
+}
+
+/// Largest relative energy drift of a reduced bar set swinging on its springs, over 0.1 s
+/// after the push, at step `h`.
+fn swinging_bar_drift(h: f64) -> f64 {
+    let (mut model, mesh, _) = hanging_box(2.0e4);
+    model.fe_bodies[0].material.rayleigh_alpha = 0.0;
+    let mut options = reduced(12, Integrator::Trapezoidal, 10);
+    options.gravity = Some([0.0; 3]);
+    let mut world = World::new(&model, options).unwrap();
+    // Push the far end sideways for 2 ms, then let go.
+    let tip = (0..mesh.nodes.len())
+        .max_by(|&a, &b| mesh.nodes[a].x.total_cmp(&mesh.nodes[b].x))
+        .unwrap();
+    world.set_particle_force(tip, [0.0, 0.5, 0.2]).unwrap();
+    let steps = (2e-3 / h).round() as usize;
+    for _ in 0..steps {
+        world.step(h).unwrap();
+    }
+    world.clear_external_forces();
+    world.step(h).unwrap();
+    let e0 = world.energy().total();
+    assert!(e0 > 0.0, "{e0}");
+    let mut drift: f64 = 0.0;
+    for _ in 0..50 * steps {
+        world.step(h).unwrap();
+        drift = drift.max((world.energy().total() - e0).abs() / e0);
+    }
+    drift
+}
+
+#[test]
+fn trapezoidal_energy_error_of_a_swinging_reduced_bar_is_second_order() {
+    // The frame's rotation makes the springs' pull nonlinear in the coordinates, so
+    // trapezoidal keeps the energy to O(h²), as on the swinging spring (oscillator.rs).
+    let coarse = swinging_bar_drift(2e-5);
+    let fine = swinging_bar_drift(1e-5);
+    println!(
+        "reduced bar swinging on its springs, trapezoidal: largest energy drift {coarse:.3e} at 20 µs, {fine:.3e} at 10 µs (ratio {:.2})",
+        coarse / fine
+    );
+    assert!(coarse < 1e-4, "{coarse:e}");
+    let ratio = coarse / fine;
+    assert!(
+        (3.0..5.5).contains(&ratio),
+        "energy error ratio {ratio} (second order: 4)"
+    );
+}
+
+#[test]
+fn the_nodes_of_a_reduced_piece_cannot_be_set_directly() {
+    let (model, _, _) = hanging_box(2.0e3);
+    let mut world = World::new(&model, reduced(6, Integrator::BackwardEuler, 0)).unwrap();
+    let e = world.set_particle_velocity(0, [1.0, 0.0, 0.0]).unwrap_err();
+    assert!(matches!(e, RuntimeError::Input(_)), "{e}");
+    assert!(e.to_string().contains("reduced FE piece"), "{e}");
+    let e = world.set_particle_position(0, [1.0, 0.0, 0.0]).unwrap_err();
+    assert!(matches!(e, RuntimeError::Input(_)), "{e}");
+    // A force on a node acts on the piece.
+    world.set_particle_force(0, [0.0, 0.0, 1.0]).unwrap();
+    let before = world.fe_nodes(0)[0].z;
+    world.step(0.01).unwrap();
+    assert!(world.fe_nodes(0)[0].z > before, "the node did not move up");
+}
+
+/// Mass-weighted mean velocity of FE nodes `range` of the sample's FE body.
+fn mean_velocity(world: &World, masses: &[f64], range: std::ops::Range<usize>) -> Vector3<f64> {
+    let v = world.particle_velocities();
+    let m: f64 = masses[range.clone()].iter().sum();
+    range.fold(Vector3::zeros(), |a, i| a + v[i] * masses[i]) / m
+}
+
+#[test]
+fn the_sample_model_reduced_has_the_full_models_momentum_balance_and_steps_stably() {
+    // The sample's springs pull its three one-element pieces with up to ~800 N at rest: a
+    // hard case for light frames (without their rotational geometric stiffness they blew up
+    // at any step).
+    let model = nape_format::sample::sample_model();
+    let masses = model.fe_bodies[0].node_masses.clone();
+    let pieces = [0..8, 8..14, 14..18];
+    let dt = 1e-9;
+    let mut full = World::new(&model, reduced(0, Integrator::BackwardEuler, 0)).unwrap();
+    let mut red = World::new(&model, reduced(4, Integrator::BackwardEuler, 0)).unwrap();
+    full.step(dt).unwrap();
+    red.step(dt).unwrap();
+    for p in &pieces {
+        let a = mean_velocity(&full, &masses, p.clone()) / dt;
+        let b = mean_velocity(&red, &masses, p.clone()) / dt;
+        assert!(
+            (a - b).norm() <= 1e-5 * a.norm().max(10.0),
+            "piece {p:?}: {a} vs {b}"
+        );
+    }
+    let mut red = World::new(&model, reduced(4, Integrator::BackwardEuler, 0)).unwrap();
+    for _ in 0..120 {
+        red.step(1.0 / 60.0).unwrap();
+    }
+    let speed = red
+        .particle_velocities()
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    assert!(speed < 1.0, "still moving at {speed} m/s after 2 s");
+}
