@@ -16,9 +16,11 @@
 //! embedded point reach the frame and the modes through the point's Jacobian
 //! `[I, −R [sₓ], R Φₓ]`.
 
-use nalgebra::{Matrix3, Vector3};
-use nape_linalg::{LinalgError, SymMatrix};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nape_format::{Model, Motion};
+use nape_linalg::{Assembly, LinalgError, SymMatrix};
 
+use super::{Point, Rigid, RuntimeError, World};
 use crate::fem::Element;
 
 /// One reduced piece: its frame (a dynamic body of the world), its nodes and modes.
@@ -61,17 +63,28 @@ impl Piece {
     /// Offset of local node `i` from the frame origin, frame axes, and `Φᵢ q̇`.
     pub fn node_offset(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
         let r = self.modes();
-        let mut s = self.rest[i];
-        let mut sd = Vector3::zeros();
-        for c in 0..3 {
-            let row = &self.phi[(3 * i + c) * r..(3 * i + c + 1) * r];
-            for k in 0..r {
-                s[c] += row[k] * self.q[k];
-                sd[c] += row[k] * self.qd[k];
-            }
-        }
-        (s, sd)
+        offset(
+            &self.rest[i],
+            &self.phi[3 * i * r..3 * (i + 1) * r],
+            &self.q,
+            &self.qd,
+        )
     }
+}
+
+/// `s + Φₛ q` and `Φₛ q̇` for a rest offset `s` and its `3 × r` rows of `Φ` (row-major).
+fn offset(rest: &Vector3<f64>, phi: &[f64], q: &[f64], qd: &[f64]) -> (Vector3<f64>, Vector3<f64>) {
+    let r = q.len();
+    let mut s = *rest;
+    let mut sd = Vector3::zeros();
+    for c in 0..3 {
+        let row = &phi[c * r..(c + 1) * r];
+        for k in 0..r {
+            s[c] += row[k] * q[k];
+            sd[c] += row[k] * qd[k];
+        }
+    }
+    (s, sd)
 }
 
 /// A point embedded in a reduced piece: its rest offset and its rows of `Φ` (weighted sums
@@ -89,17 +102,7 @@ pub(crate) struct EmbeddedPoint {
 impl EmbeddedPoint {
     /// The point's offset in the frame and its rate, given the modal coordinates.
     pub fn offset(&self, q: &[f64], qd: &[f64]) -> (Vector3<f64>, Vector3<f64>) {
-        let r = q.len();
-        let mut s = self.rest;
-        let mut sd = Vector3::zeros();
-        for c in 0..3 {
-            let row = &self.phi[c * r..(c + 1) * r];
-            for k in 0..r {
-                s[c] += row[k] * q[k];
-                sd[c] += row[k] * qd[k];
-            }
-        }
-        (s, sd)
+        offset(&self.rest, &self.phi, q, qd)
     }
 }
 
@@ -166,12 +169,6 @@ pub(crate) fn lowest_modes(
     }
     Ok((modes.values, phi))
 }
-
-use nalgebra::UnitQuaternion;
-use nape_format::{Model, Motion};
-use nape_linalg::Assembly;
-
-use super::{Point, Rigid, RuntimeError, World};
 
 impl World {
     /// Replaces every connected FE piece by a frame (a dynamic body appended to `bodies`)
