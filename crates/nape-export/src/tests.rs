@@ -36,6 +36,7 @@ fn simulate(model: &Model, duration: f64, lbs: bool) -> Run {
         threads: 1,
         progress: false,
         max_inverted: 0,
+        reduced_modes: 0,
     })
     .expect("simulate");
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);

@@ -34,6 +34,7 @@ fn simulate() -> Run {
         threads: 1,
         progress: false,
         max_inverted: 0,
+        reduced_modes: 0,
     })
     .expect("simulate");
     assert!(s.failures.is_empty());

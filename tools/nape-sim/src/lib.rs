@@ -52,6 +52,9 @@ pub struct SimOptions {
     pub progress: bool,
     /// Inverted FE elements tolerated after a step before the run is failed (0: none).
     pub max_inverted: usize,
+    /// FE pieces as a frame and this many modes each (`Options::reduced_modes`; 0: the full
+    /// FE model).
+    pub reduced_modes: usize,
 }
 
 /// Why a run could not start or finish writing (runtime failures are not errors: they are
@@ -579,6 +582,7 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
     let options = Options {
         integrator: opts.integrator,
         threads: opts.threads.max(1),
+        reduced_modes: opts.reduced_modes,
         ..Options::default()
     };
     let mut world = World::new(&model, options).map_err(|e| {

@@ -55,6 +55,11 @@ struct Args {
     /// Inverted FE elements tolerated after a step before the run counts as failed.
     #[arg(long, default_value_t = 0)]
     max_inverted: usize,
+    /// Simulate every FE piece as a rigid frame plus its N lowest vibration modes (about
+    /// four times faster on the BodyParts3D neck, about a millimetre from the full FE model:
+    /// docs/runtime.md, "Reduced FE pieces"); 0: the full corotated FE model.
+    #[arg(long, default_value_t = 0)]
+    reduced_modes: usize,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -78,6 +83,7 @@ fn main() -> ExitCode {
         threads: a.threads,
         progress: !a.quiet,
         max_inverted: a.max_inverted,
+        reduced_modes: a.reduced_modes,
     };
     match run(&opts) {
         Ok(s) if s.failures.is_empty() => {

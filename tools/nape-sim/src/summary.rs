@@ -78,6 +78,8 @@ pub struct Summary {
     pub scene_source: String,
     /// Integrator.
     pub integrator: String,
+    /// FE pieces reduced to a frame and this many modes each (0: the full FE model).
+    pub reduced_modes: usize,
     /// Steps planned.
     pub steps_planned: usize,
     /// Simulated duration planned, s.
@@ -141,6 +143,7 @@ impl Summary {
                 Integrator::Trapezoidal => "newmark".into(),
                 Integrator::BackwardEuler => "backward-euler".into(),
             },
+            reduced_modes: opts.reduced_modes,
             steps_planned: steps,
             duration_s: steps as f64 * opts.dt,
             time_s: 0.0,

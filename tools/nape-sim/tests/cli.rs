@@ -293,3 +293,33 @@ fn a_runtime_error_names_the_failed_step_and_records_the_last_state_once() {
     );
     assert_eq!(sm["vtu_frames"], 1);
 }
+
+#[test]
+fn reduced_fe_pieces_run_with_fewer_unknowns_and_are_recorded_in_the_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = sample(dir.path());
+    let mut dofs = Vec::new();
+    for modes in ["0", "4"] {
+        let out = dir.path().join(format!("run-{modes}"));
+        let o = run(&[
+            s(&model),
+            "--out",
+            s(&out),
+            "--dt",
+            "0.02",
+            "--reduced-modes",
+            modes,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let sm = summary(&out);
+        assert_eq!(sm["failures"], serde_json::json!([]), "{modes} modes");
+        assert_eq!(sm["reduced_modes"].to_string(), modes);
+        dofs.push(sm["counts"]["dofs"].as_u64().expect("dofs"));
+    }
+    assert!(
+        dofs[1] < dofs[0],
+        "unknowns full {} vs reduced {}",
+        dofs[0],
+        dofs[1]
+    );
+}
