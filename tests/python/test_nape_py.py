@@ -216,3 +216,15 @@ def test_errors_are_exceptions_with_the_message(jaw_path, tmp_path):
         world.fe_nodes(world.fe_body_count)
     with pytest.raises(ValueError, match="integrator"):
         model.world(integrator="rk4")
+
+
+def test_reduced_fe_pieces_step_the_flexion_close_to_the_full_model(flexion_path):
+    model = nape.Model.load(flexion_path)
+    full, reduced = model.world(), model.world(reduced_modes=12)
+    for _ in range(30):
+        full.step(DT)
+        reduced.step(DT)
+    gap = np.linalg.norm(full.skin_positions() - reduced.skin_positions(), axis=1)
+    # Another model (a frame and 12 modes per FE piece), so not the same skin, but within
+    # millimetres of it after half a second.
+    assert 0.0 < gap.max() < 5e-3, gap.max()

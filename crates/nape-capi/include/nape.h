@@ -164,6 +164,11 @@ typedef struct {
    * Speed above which a step fails as unstable, m/s.
    */
   double max_speed;
+  /**
+   * Every FE piece as a rigid frame plus this many lowest vibration modes (0: the full
+   * corotated FE model; docs/runtime.md, "Reduced FE pieces").
+   */
+  size_t reduced_modes;
 } NapeOptions;
 
 /**

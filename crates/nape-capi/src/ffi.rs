@@ -119,6 +119,9 @@ pub struct NapeOptions {
     pub fail_on_inversion: bool,
     /// Speed above which a step fails as unstable, m/s.
     pub max_speed: f64,
+    /// Every FE piece as a rigid frame plus this many lowest vibration modes (0: the full
+    /// corotated FE model; docs/runtime.md, "Reduced FE pieces").
+    pub reduced_modes: usize,
 }
 
 /// Kinetic and potential energy at the last evaluation, J.
@@ -555,6 +558,7 @@ pub unsafe extern "C" fn nape_options_default(out: *mut NapeOptions) -> NapeStat
             threads: d.threads,
             fail_on_inversion: d.fail_on_inversion,
             max_speed: d.max_speed,
+            reduced_modes: d.reduced_modes,
         };
         // SAFETY: NULL or valid for one write (contract).
         unsafe { write_out(out, "out", o) }
@@ -601,6 +605,7 @@ pub unsafe extern "C" fn nape_world_new(
             opts.threads = o.threads;
             opts.fail_on_inversion = o.fail_on_inversion;
             opts.max_speed = o.max_speed;
+            opts.reduced_modes = o.reduced_modes;
         }
         let world = World::new(&m.model, opts)?;
         let w = Box::new(NapeWorld {

@@ -332,6 +332,7 @@ fn the_last_error_is_per_thread_and_survives_successful_calls() {
         threads: 9,
         fail_on_inversion: true,
         max_speed: 1.0,
+        reduced_modes: 9,
     };
     assert_eq!(
         unsafe { nape_options_default(&mut options) },
@@ -339,6 +340,7 @@ fn the_last_error_is_per_thread_and_survives_successful_calls() {
     );
     assert_eq!(options.integrator, NapeIntegrator::BackwardEuler);
     assert_eq!(options.threads, 1);
+    assert_eq!(options.reduced_modes, 0);
     assert_eq!(
         last_error(),
         here,
@@ -362,6 +364,7 @@ fn bad_options_are_refused() {
         threads: 0,
         fail_on_inversion: false,
         max_speed: 100.0,
+        reduced_modes: 0,
     };
     let mut world = null_mut();
     let s = unsafe { nape_world_new(model, &options, &mut world) };
@@ -370,8 +373,34 @@ fn bad_options_are_refused() {
     options.threads = 1;
     let s = unsafe { nape_world_new(model, &options, &mut world) };
     assert_eq!(s, NapeStatus::Ok);
+    // Reduced FE pieces step the same model, to another state.
+    options.reduced_modes = 4;
+    let mut reduced = null_mut();
+    let s = unsafe { nape_world_new(model, &options, &mut reduced) };
+    assert_eq!(s, NapeStatus::Ok, "{}", last_error());
+    let (mut full_digest, mut reduced_digest) = (0u64, 0u64);
+    for _ in 0..10 {
+        assert_eq!(
+            unsafe { nape_world_step(world, 1.0 / 60.0, null_mut()) },
+            NapeStatus::Ok
+        );
+        assert_eq!(
+            unsafe { nape_world_step(reduced, 1.0 / 60.0, null_mut()) },
+            NapeStatus::Ok
+        );
+    }
+    assert_eq!(
+        unsafe { nape_state_digest(world, &mut full_digest) },
+        NapeStatus::Ok
+    );
+    assert_eq!(
+        unsafe { nape_state_digest(reduced, &mut reduced_digest) },
+        NapeStatus::Ok
+    );
+    assert_ne!(full_digest, reduced_digest);
     unsafe {
         nape_world_free(world);
+        nape_world_free(reduced);
         nape_model_free(model);
     }
 }

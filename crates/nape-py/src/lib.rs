@@ -165,14 +165,16 @@ impl Model {
     }
 
     /// A new world at time 0 in the rest pose. `integrator` is "backward_euler" (the
-    /// default) or "trapezoidal".
-    #[pyo3(signature = (*, integrator = "backward_euler", newton_iterations = 0, threads = 1, fail_on_inversion = false))]
+    /// default) or "trapezoidal"; `reduced_modes` > 0 moves every FE piece as a rigid frame
+    /// plus that many vibration modes (docs/runtime.md, "Reduced FE pieces").
+    #[pyo3(signature = (*, integrator = "backward_euler", newton_iterations = 0, threads = 1, fail_on_inversion = false, reduced_modes = 0))]
     fn world(
         &self,
         integrator: &str,
         newton_iterations: usize,
         threads: usize,
         fail_on_inversion: bool,
+        reduced_modes: usize,
     ) -> PyResult<World> {
         let integrator = match integrator {
             "backward_euler" => Integrator::BackwardEuler,
@@ -191,6 +193,7 @@ impl Model {
             newton_iterations,
             threads,
             fail_on_inversion,
+            reduced_modes,
             ..Options::default()
         };
         let world = nape_runtime::World::new(&self.model, options).map_err(runtime_err)?;
