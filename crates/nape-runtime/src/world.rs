@@ -484,10 +484,8 @@ pub struct World {
     #[cfg(feature = "fem")]
     embedded: Vec<reduced::EmbeddedPoint>,
     /// Per particle, its reduced piece and index there (empty without reduction).
-    #[cfg(feature = "fem")]
     reduced_owner: Vec<Option<(usize, usize)>>,
     /// External forces on nodes of reduced pieces: (particle, its point, force).
-    #[cfg(feature = "fem")]
     external_nodes: Vec<(usize, usize, Vector3<f64>)>,
 }
 
@@ -998,9 +996,7 @@ impl World {
             pieces: Vec::new(),
             #[cfg(feature = "fem")]
             embedded: Vec::new(),
-            #[cfg(feature = "fem")]
             reduced_owner: Vec::new(),
-            #[cfg(feature = "fem")]
             external_nodes: Vec::new(),
         };
         for (v, sp) in skin_particle.iter().enumerate() {
@@ -1225,7 +1221,6 @@ impl World {
     /// Removes every external force.
     pub fn clear_external_forces(&mut self) {
         self.external.clear();
-        #[cfg(feature = "fem")]
         self.external_nodes.clear();
         self.invalidate();
     }
@@ -1613,7 +1608,8 @@ impl World {
             #[cfg(feature = "fem")]
             Point::Reduced(e) => {
                 let (b, s, _) = self.embedded_offset(e);
-                let (dof, rot) = (b.dof.unwrap_or(0), b.rot.to_rotation_matrix().into_inner());
+                let Some(dof) = b.dof else { return };
+                let rot = b.rot.to_rotation_matrix().into_inner();
                 let mut j = Matrix3x6::zeros();
                 j.fixed_view_mut::<3, 3>(0, 0)
                     .copy_from(&(Matrix3::identity() * sign));
@@ -2651,7 +2647,7 @@ impl World {
             #[cfg(feature = "fem")]
             for p in &mut self.pieces {
                 // Modal coordinates are m·√kg: over √(piece mass) they are node displacements.
-                let scale = hth / p.mass.sqrt();
+                let scale = hth / self.bodies[p.frame].mass.sqrt();
                 for k in 0..p.values.len() {
                     let dq = sol[p.qdof + k];
                     p.qd[k] += dq;
@@ -2821,7 +2817,7 @@ impl World {
                 || (b.v.norm_squared() == 0.0 && b.w.norm_squared() == 0.0)
         }) && self.activation.iter().all(|&a| a == 0.0)
             && self.external.is_empty()
-            && self.has_no_node_forces()
+            && self.external_nodes.is_empty()
     }
 
     /// The first unknown of particle `p` (`p ≥ shift`: not a node of a reduced piece).
@@ -2830,26 +2826,14 @@ impl World {
         3 * (p - self.shift)
     }
 
-    #[cfg(feature = "fem")]
-    fn has_no_node_forces(&self) -> bool {
-        self.external_nodes.is_empty()
-    }
-
-    #[cfg(not(feature = "fem"))]
-    fn has_no_node_forces(&self) -> bool {
-        true
-    }
-
     /// Refuses to set the state of a node of a reduced piece (its motion is its piece's).
     fn settable(&self, particle: usize) -> Result<(), RuntimeError> {
-        #[cfg(feature = "fem")]
         if let Some(Some((piece, _))) = self.reduced_owner.get(particle) {
             return Err(RuntimeError::Input(format!(
                 "particle {particle} is a node of reduced FE piece {piece} (Options::reduced_modes): \
                  its position and velocity follow the piece's frame and modes"
             )));
         }
-        let _ = particle;
         Ok(())
     }
 

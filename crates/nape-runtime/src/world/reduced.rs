@@ -50,8 +50,6 @@ pub(crate) struct Piece {
     pub q0: Vec<f64>,
     /// See `q`.
     pub qd0: Vec<f64>,
-    /// Mass, kg.
-    pub mass: f64,
 }
 
 impl Piece {
@@ -296,19 +294,11 @@ impl World {
                 qd: vec![0.0; r],
                 q0: vec![0.0; r],
                 qd0: vec![0.0; r],
-                mass,
             });
-        }
-        for (n, o) in owner.iter().enumerate() {
-            if o.is_some() {
-                self.mass[n] = 0.0;
-                self.alpha[n] = 0.0;
-            }
         }
         self.elements
             .retain(|el| owner[el.nodes[0] as usize].is_none());
         self.pieces = built;
-        self.reduced_owner = owner.clone();
         // Points on the pieces' nodes.
         for p in 0..self.points.len() {
             let Point::Particles { n, idx, w } = self.points[p] else {
@@ -341,6 +331,7 @@ impl World {
             self.points[p] = Point::Reduced(self.embedded.len());
             self.embedded.push(EmbeddedPoint { piece, rest, phi });
         }
+        self.reduced_owner = owner;
         self.force = vec![0.0; self.ndof];
         self.force0 = vec![0.0; self.ndof];
         self.kd = vec![0.0; self.ndof];
