@@ -228,3 +228,15 @@ def test_reduced_fe_pieces_step_the_flexion_close_to_the_full_model(flexion_path
     # Another model (a frame and 12 modes per FE piece), so not the same skin, but within
     # millimetres of it after half a second.
     assert 0.0 < gap.max() < 5e-3, gap.max()
+
+
+def test_bdf2_steps_the_flexion_close_to_backward_euler(flexion_path):
+    model = nape.Model.load(flexion_path)
+    be, bdf2 = model.world(), model.world(integrator="bdf2")
+    for _ in range(30):
+        be.step(DT)
+        bdf2.step(DT)
+    gap = np.linalg.norm(be.skin_positions() - bdf2.skin_positions(), axis=1)
+    # The same model by another integrator: not the same path (BDF2 is second order, backward
+    # Euler first), but within millimetres of it after half a second.
+    assert 0.0 < gap.max() < 5e-3, gap.max()

@@ -96,6 +96,10 @@ typedef enum {
    * Trapezoidal (Newmark γ = 1/2, β = 1/4; the paper's).
    */
   NAPE_INTEGRATOR_TRAPEZOIDAL = 1,
+  /**
+   * BDF2: second order, damps unresolved frequencies like backward Euler.
+   */
+  NAPE_INTEGRATOR_BDF2 = 2,
 } NapeIntegrator;
 
 /**

@@ -103,6 +103,8 @@ pub enum NapeIntegrator {
     BackwardEuler = 0,
     /// Trapezoidal (Newmark γ = 1/2, β = 1/4; the paper's).
     Trapezoidal = 1,
+    /// BDF2: second order, damps unresolved frequencies like backward Euler.
+    Bdf2 = 2,
 }
 
 /// Stepping options; [`nape_options_default`] fills the runtime's defaults.
@@ -553,6 +555,7 @@ pub unsafe extern "C" fn nape_options_default(out: *mut NapeOptions) -> NapeStat
             integrator: match d.integrator {
                 Integrator::Trapezoidal => NapeIntegrator::Trapezoidal,
                 Integrator::BackwardEuler => NapeIntegrator::BackwardEuler,
+                Integrator::Bdf2 => NapeIntegrator::Bdf2,
             },
             newton_iterations: d.newton_iterations,
             threads: d.threads,
@@ -600,6 +603,7 @@ pub unsafe extern "C" fn nape_world_new(
             opts.integrator = match o.integrator {
                 NapeIntegrator::BackwardEuler => Integrator::BackwardEuler,
                 NapeIntegrator::Trapezoidal => Integrator::Trapezoidal,
+                NapeIntegrator::Bdf2 => Integrator::Bdf2,
             };
             opts.newton_iterations = o.newton_iterations;
             opts.threads = o.threads;

@@ -165,7 +165,7 @@ impl Model {
     }
 
     /// A new world at time 0 in the rest pose. `integrator` is "backward_euler" (the
-    /// default) or "trapezoidal"; `reduced_modes` > 0 moves every FE piece as a rigid frame
+    /// default), "trapezoidal" or "bdf2"; `reduced_modes` > 0 moves every FE piece as a rigid frame
     /// plus that many vibration modes (docs/runtime.md, "Reduced FE pieces").
     #[pyo3(signature = (*, integrator = "backward_euler", newton_iterations = 0, threads = 1, fail_on_inversion = false, reduced_modes = 0))]
     fn world(
@@ -179,9 +179,10 @@ impl Model {
         let integrator = match integrator {
             "backward_euler" => Integrator::BackwardEuler,
             "trapezoidal" => Integrator::Trapezoidal,
+            "bdf2" => Integrator::Bdf2,
             other => {
                 return Err(PyValueError::new_err(format!(
-                    "integrator {other:?}: expected \"backward_euler\" or \"trapezoidal\""
+                    "integrator {other:?}: expected \"backward_euler\", \"trapezoidal\" or \"bdf2\""
                 )));
             }
         };

@@ -1,10 +1,11 @@
 //! RMS skin error of a run against a reference run at dt/32 with Newton iterations to
 //! convergence (the figure issue 6 asks for): `cargo run --release -p nape-runtime --example
-//! skin_error -- FILE [seconds] [dt] [be|tr] [newton] [direct|stale:N]`. Reads the model
+//! skin_error -- FILE [seconds] [dt] [be|tr|bdf2] [newton] [direct|stale:N]`. Reads the model
 //! file (the runtime library reads none). `NAPE_REFERENCE=PATH` keeps the reference run's
 //! skin frames in PATH (raw little-endian f64) and reuses them when PATH exists;
 //! `NAPE_REFERENCE_SUBSTEPS` (32) and `NAPE_REFERENCE_NEWTON` (20) change the reference
-//! (1 and 0: the direct solve at the same step, to isolate a solver's own error);
+//! (1 and 0: the direct solve at the same step, to isolate a solver's own error) and
+//! `NAPE_REFERENCE_INTEGRATOR=bdf2` its integrator (backward Euler);
 //! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps;
 //! `NAPE_MODES=r` and `NAPE_REFERENCE_MODES=r` run the tested setting and the reference with
 //! reduced FE pieces (`Options::reduced_modes`); `NAPE_JAW_FORCE=F` pushes the body named
@@ -81,11 +82,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
         .get(1)
-        .ok_or("usage: skin_error FILE [seconds] [dt] [be|tr] [newton]")?;
+        .ok_or("usage: skin_error FILE [seconds] [dt] [be|tr|bdf2] [newton]")?;
     let seconds: f64 = args.get(2).map_or(Ok(0.5), |s| s.parse())?;
     let dt: f64 = args.get(3).map_or(Ok(1.0 / 60.0), |s| s.parse())?;
     let integrator = match args.get(4).map(String::as_str) {
         Some("tr") => Integrator::Trapezoidal,
+        Some("bdf2") => Integrator::Bdf2,
         _ => Integrator::BackwardEuler,
     };
     let newton: usize = args.get(5).map_or(Ok(0), |s| s.parse())?;
@@ -94,7 +96,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = nape_format::read_file(std::path::Path::new(path))?;
     let frames = (seconds / dt).round() as usize;
     let reference = Options {
-        integrator: Integrator::BackwardEuler,
+        integrator: match std::env::var("NAPE_REFERENCE_INTEGRATOR").as_deref() {
+            Ok("bdf2") => Integrator::Bdf2,
+            _ => Integrator::BackwardEuler,
+        },
         newton_iterations: env_or("NAPE_REFERENCE_NEWTON", 20),
         newton_tolerance: 1e-9,
         end_of_step_evaluation: false,
@@ -209,9 +214,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         moved = moved.max((0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f64>().sqrt());
     }
     println!(
-        "{path}: {integrator:?}, newton {newton}, dt {dt:.5} s over {seconds} s: RMS skin error {:.4} mm, max {:.4} mm (reference: backward Euler, dt/32, Newton to 1e-9 m; skin moves up to {:.1} mm)",
+        "{path}: {integrator:?}, newton {newton}, dt {dt:.5} s over {seconds} s: RMS skin error {:.4} mm, max {:.4} mm (reference: {:?}, dt/32, Newton to 1e-9 m; skin moves up to {:.1} mm)",
         1e3 * (sum / count.max(1) as f64).sqrt(),
         1e3 * max,
+        reference.integrator,
         1e3 * moved
     );
     Ok(())

@@ -1,6 +1,6 @@
 //! Loads a baked model (`.nape`) and steps its scene, printing the model's size and the
 //! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
-//! [STEPS] [dt] [be|tr] [direct|stale:N] [newton] [threads] [end|noend]` (`NAPE_STALE_TOL`
+//! [STEPS] [dt] [be|tr|bdf2] [direct|stale:N] [newton] [threads] [end|noend]` (`NAPE_STALE_TOL`
 //! sets the stale factor's GMRES tolerance, default 1e-8; `NAPE_WARP` warps it; `NAPE_MODES=r`
 //! reduces the FE pieces to a frame and r modes each, `Options::reduced_modes`). The runtime
 //! library itself reads no files; this example does, through `nape_format::read_file`.
@@ -34,11 +34,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args
         .get(1)
-        .ok_or("usage: step_model FILE [STEPS] [dt] [be|tr] [direct|stale:N] [newton]")?;
+        .ok_or("usage: step_model FILE [STEPS] [dt] [be|tr|bdf2] [direct|stale:N] [newton]")?;
     let steps: usize = args.get(2).map_or(Ok(60), |s| s.parse())?;
     let dt: f64 = args.get(3).map_or(Ok(1.0 / 60.0), |s| s.parse())?;
     let integrator = match args.get(4).map(String::as_str) {
         Some("be") => Integrator::BackwardEuler,
+        Some("bdf2") => Integrator::Bdf2,
         _ => Integrator::Trapezoidal,
     };
     let linear_solver = solver_arg::linear_solver(args.get(5).map(String::as_str), 10);

@@ -66,6 +66,31 @@ pub fn perpendiculars(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (p, q)
 }
 
+/// The positive part of `G = (s · f) I − (f sᵀ + s fᵀ) / 2` in closed form.
+///
+/// `G` is `s · f` along `s × f` and, in the plane of `s` and `f`, `(s · f ∓ |s| |f|) / 2`
+/// along `ŝ ± f̂`. For `s · f ≥ 0` only the `ŝ + f̂` eigenvalue is negative and is taken out;
+/// otherwise only the `ŝ − f̂` one is positive and is all that is kept. Either direction has
+/// length at least √2 there, so the form is well conditioned for parallel and antiparallel
+/// `s` and `f` too. It costs a tenth of a 3 × 3 symmetric eigendecomposition, which took an
+/// eighth of a reduced step on the BodyParts3D neck (docs/runtime.md).
+pub fn clamped_lever_stiffness(s: &Vector3<f64>, f: &Vector3<f64>) -> Matrix3<f64> {
+    let (ls, lf) = (s.norm(), f.norm());
+    if ls == 0.0 || lf == 0.0 {
+        return Matrix3::zeros();
+    }
+    let (sh, fh) = (s / ls, f / lf);
+    let sf = s.dot(f);
+    if sf >= 0.0 {
+        let w = (sh + fh).normalize();
+        let g = Matrix3::identity() * sf - (f * s.transpose() + s * f.transpose()) * 0.5;
+        g - w * w.transpose() * (0.5 * (sf - ls * lf))
+    } else {
+        let u = (sh - fh).normalize();
+        u * u.transpose() * (0.5 * (sf + ls * lf))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,6 +122,61 @@ mod tests {
             let (p, q) = perpendiculars(&axis);
             assert!(p.dot(&axis).abs() < 1e-15 && q.dot(&axis).abs() < 1e-15);
             assert!((p.cross(&q) - axis).norm() < 1e-15);
+        }
+    }
+}
+
+#[cfg(test)]
+mod lever_tests {
+    use super::*;
+
+    /// `G`'s positive part by a symmetric eigendecomposition.
+    fn eigen_clamp(s: &Vector3<f64>, f: &Vector3<f64>) -> Matrix3<f64> {
+        let g = Matrix3::identity() * s.dot(f) - (f * s.transpose() + s * f.transpose()) * 0.5;
+        let eig = g.symmetric_eigen();
+        (0..3).fold(Matrix3::zeros(), |m, k| {
+            let v = eig.eigenvectors.column(k);
+            m + v * v.transpose() * eig.eigenvalues[k].max(0.0)
+        })
+    }
+
+    #[test]
+    fn the_closed_form_lever_stiffness_is_the_positive_part_of_g() {
+        // Generic directions from a fixed linear congruential sequence, then the special
+        // cases: parallel, antiparallel, nearly parallel, orthogonal, zero.
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut cases: Vec<(Vector3<f64>, Vector3<f64>)> = (0..200)
+            .map(|_| {
+                let s = Vector3::new(next(), next(), next()) * 0.05;
+                let f = Vector3::new(next(), next(), next()) * 800.0;
+                (s, f)
+            })
+            .collect();
+        let s = Vector3::new(0.01, -0.02, 0.03);
+        let tilt = Vector3::new(0.0, 1e-8, 0.0);
+        cases.extend([
+            (s, s * 1e4),
+            (s, -s * 1e4),
+            (s, (s + tilt) * 1e4),
+            (s, (-s + tilt) * 1e4),
+            (s, s.cross(&Vector3::x()) * 1e4),
+            (s, Vector3::zeros()),
+            (Vector3::zeros(), s),
+        ]);
+        for (s, f) in cases {
+            let (a, b) = (clamped_lever_stiffness(&s, &f), eigen_clamp(&s, &f));
+            let scale = s.norm() * f.norm();
+            assert!(
+                (a - b).norm() <= 1e-9 * scale.max(1e-300),
+                "s {s:?} f {f:?}: {a} vs {b}"
+            );
+            assert!(a.symmetric_eigen().eigenvalues.min() >= -1e-12 * scale);
         }
     }
 }

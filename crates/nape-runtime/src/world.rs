@@ -64,6 +64,8 @@ use crate::spring::{self, Spring};
 #[cfg(feature = "fem")]
 mod reduced;
 
+mod bdf2;
+
 /// Why a model could not be loaded or a step failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RuntimeError {
@@ -130,13 +132,18 @@ pub enum Integrator {
     Trapezoidal,
     /// Backward Euler: first order, numerically dissipative, robust.
     BackwardEuler,
+    /// BDF2, the second-order backward differentiation formula: damps the unresolved
+    /// high frequencies as backward Euler does (L-stable) with second-order accuracy on the
+    /// resolved motion. Run as a backward Euler step of ⅔ h from a shifted start; the first
+    /// step, a change of step length and a state set from outside take a backward Euler step.
+    Bdf2,
 }
 
 impl Integrator {
     fn theta(self) -> f64 {
         match self {
             Integrator::Trapezoidal => 0.5,
-            Integrator::BackwardEuler => 1.0,
+            Integrator::BackwardEuler | Integrator::Bdf2 => 1.0,
         }
     }
 }
@@ -487,6 +494,14 @@ pub struct World {
     reduced_owner: Vec<Option<(usize, usize)>>,
     /// External forces on nodes of reduced pieces: (particle, its point, force).
     external_nodes: Vec<(usize, usize, Vector3<f64>)>,
+    /// Per joint, the force its bilateral rows exerted on the child over the last step
+    /// (world frame, N; zero before the first step).
+    joint_reaction: Vec<Vector3<f64>>,
+    /// [`Integrator::Bdf2`]: the state one step back (none until a step completed, or after
+    /// the state was set from outside).
+    history: Option<bdf2::History>,
+    /// [`Integrator::Bdf2`]: the unshifted state at the start of the step under way.
+    step_start: Option<bdf2::History>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -998,6 +1013,9 @@ impl World {
             embedded: Vec::new(),
             reduced_owner: Vec::new(),
             external_nodes: Vec::new(),
+            joint_reaction: Vec::new(),
+            history: None,
+            step_start: None,
         };
         for (v, sp) in skin_particle.iter().enumerate() {
             let Some(p) = sp else { continue };
@@ -1020,6 +1038,7 @@ impl World {
             world.reduce_pieces(model)?;
         }
         world.pose_kinematic(0.0, None);
+        world.joint_reaction = vec![Vector3::zeros(); world.joints.len()];
         world.update_activations(0.0);
         world.bodies0 = world.bodies.clone();
 
@@ -1262,7 +1281,7 @@ impl World {
                 b.w = Vector3::zeros();
             }
         }
-        self.invalidate();
+        self.state_set();
     }
 
     /// Sets the state of dynamic body `body`: centre-of-mass velocity (world) and angular
@@ -1277,7 +1296,7 @@ impl World {
             Some(b) if b.motion == Motion::Dynamic => {
                 b.v = v3(linear);
                 b.w = v3(angular_body);
-                self.invalidate();
+                self.state_set();
                 Ok(())
             }
             _ => Err(RuntimeError::Input(format!(
@@ -1297,7 +1316,7 @@ impl World {
         match self.v.get_mut(particle) {
             Some(p) => {
                 *p = v3(v);
-                self.invalidate();
+                self.state_set();
                 Ok(())
             }
             None => Err(RuntimeError::Input(format!("no particle {particle}"))),
@@ -1314,7 +1333,7 @@ impl World {
         match self.x.get_mut(particle) {
             Some(p) => {
                 *p = v3(x);
-                self.invalidate();
+                self.state_set();
                 Ok(())
             }
             None => Err(RuntimeError::Input(format!("no particle {particle}"))),
@@ -1789,6 +1808,30 @@ impl World {
                     for c in 0..=r {
                         a.add(dof + 3 + r, dof + 3 + c, b.inertia[(r, c)]);
                     }
+                }
+            }
+        }
+        // BDF2: the joints' reactions (the last step's) at their lever arms, so that the
+        // constraint geometry's restoring torque is implicit; without it BDF2's shifted start
+        // integrates it explicitly and a pendulum's swing grows (0.3 % a step at ω h = 0.1).
+        if self.options.integrator == Integrator::Bdf2
+            && let Some((a, hth)) = asm.as_mut()
+        {
+            for j in 0..self.joints.len() {
+                let joint = &self.joints[j];
+                if joint.first_row.is_none() {
+                    continue;
+                }
+                let f = self.joint_reaction[j];
+                let sides = [
+                    (joint.parent, joint.parent_frame.translation.vector, -f),
+                    (joint.child, joint.child_frame.translation.vector, f),
+                ];
+                for (body, at, force) in sides {
+                    let b = &self.bodies[body];
+                    let Some(dof) = b.dof else { continue };
+                    let (s, fb) = (at - b.com_local, b.rot.inverse() * force);
+                    self.stamp_lever(dof, &s, &fb, a, *hth, delta);
                 }
             }
         }
@@ -2405,11 +2448,46 @@ impl World {
         }
     }
 
+    /// Stamps the rotational geometric stiffness of a force `f` (body frame; fixed in the
+    /// world) acting at offset `s` (body frame, from the centre of mass) on the dynamic body
+    /// whose unknowns start at `dof`: the torque `s × Rᵀ f` changes with the rotation `δθ` as
+    /// `[s]× [Rᵀ f]× δθ`; the positive part of its symmetric part
+    /// ([`crate::math::clamped_lever_stiffness`]) goes into the angular block (and `K δ`).
+    fn stamp_lever(
+        &mut self,
+        dof: usize,
+        s: &Vector3<f64>,
+        f: &Vector3<f64>,
+        asm: &mut Assembly,
+        hth: f64,
+        delta: Option<&[f64]>,
+    ) {
+        let k = crate::math::clamped_lever_stiffness(s, f);
+        for r in 0..3 {
+            for c in 0..=r {
+                asm.add(dof + 3 + r, dof + 3 + c, hth * hth * k[(r, c)]);
+            }
+        }
+        if let Some(dl) = delta {
+            let kd = k * Vector3::new(dl[dof + 3], dl[dof + 4], dl[dof + 5]);
+            for c in 0..3 {
+                self.kd[dof + 3 + c] += kd[c];
+            }
+        }
+    }
+
     /// The state was changed from outside: the cached start-of-step forces and the energy
     /// baseline no longer hold.
     fn invalidate(&mut self) {
         self.force0_valid = false;
         self.last_energy = None;
+    }
+
+    /// The state itself was set from outside: as [`World::invalidate`], and BDF2's previous
+    /// state no longer precedes it.
+    fn state_set(&mut self) {
+        self.invalidate();
+        self.history = None;
     }
 
     fn restore(&mut self) {
@@ -2434,11 +2512,23 @@ impl World {
                 "time step {dt} (must be positive)"
             )));
         }
-        let h = dt;
-        let theta = self.options.integrator.theta();
-        let hth = h * theta;
         let mut report = StepReport::default();
         let ta = Instant::now();
+        // BDF2: backward Euler over ⅔ dt from the shifted start (`bdf2.rs`), once there is a
+        // previous step of the same length.
+        let mut h = dt;
+        if self.options.integrator == Integrator::Bdf2 {
+            let start = self.snapshot(dt);
+            let prev = self.history.take();
+            if let Some(p) = prev.as_ref().filter(|p| (p.dt - dt).abs() <= 1e-9 * dt) {
+                self.shift_to_bdf2_start(p);
+                h = 2.0 * dt / 3.0;
+            }
+            self.history = prev;
+            self.step_start = Some(start);
+        }
+        let theta = self.options.integrator.theta();
+        let hth = h * theta;
 
         // Start of step: forces at (x₀, v₀) (trapezoidal), saved state.
         if theta < 1.0 && !self.force0_valid {
@@ -2457,7 +2547,7 @@ impl World {
         let closed_before = self.is_closed();
 
         // Kinematic bodies and activations at the end of the step.
-        let t1 = self.time + h;
+        let t1 = self.time + dt;
         self.pose_kinematic(t1, Some(h));
         self.update_activations(t1);
         let closed = closed_before && self.is_closed();
@@ -2661,6 +2751,14 @@ impl World {
                 break;
             }
         }
+        // The joints' reactions over the step: the last solve's multipliers of the rows that
+        // join the joint-frame origins (an impulse over h).
+        for (j, joint) in self.joints.iter().enumerate() {
+            if let Some(first) = joint.first_row {
+                let mu = &sol[self.ndof + first..self.ndof + first + 3];
+                self.joint_reaction[j] = Vector3::new(mu[0], mu[1], mu[2]) / h;
+            }
+        }
         self.advance_positions(h, theta);
         if self.options.post_stabilization && !self.rows.is_empty() {
             self.post_stabilize();
@@ -2696,7 +2794,7 @@ impl World {
         report.inverted_elements = self.inverted;
         if self.options.fail_on_inversion && self.inverted > 0 {
             let count = self.inverted;
-            self.time -= h;
+            self.time -= dt;
             self.restore_all();
             return Err(RuntimeError::InvertedElements { count });
         }
@@ -2707,6 +2805,9 @@ impl World {
             .count();
         report.energy = self.energy;
         report.time = self.time;
+        if let Some(start) = self.step_start.take() {
+            self.history = Some(start);
+        }
         Ok(report)
     }
 
@@ -2808,6 +2909,9 @@ impl World {
     /// Restores the start-of-step state, kinematic bodies included.
     fn restore_all(&mut self) {
         self.restore();
+        if let Some(start) = self.step_start.take() {
+            self.put_back(&start);
+        }
         self.update_activations(self.time);
     }
 

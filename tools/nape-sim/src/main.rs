@@ -15,6 +15,8 @@ enum IntegratorArg {
     Newmark,
     /// Backward Euler (the runtime's default: docs/runtime.md).
     BackwardEuler,
+    /// BDF2: second order, damps unresolved frequencies like backward Euler.
+    Bdf2,
 }
 
 /// Runs a baked nape model through a scene and records it (MCAP for Foxglove, VTU series for
@@ -75,6 +77,7 @@ fn main() -> ExitCode {
         integrator: match a.integrator {
             IntegratorArg::Newmark => Integrator::Trapezoidal,
             IntegratorArg::BackwardEuler => Integrator::BackwardEuler,
+            IntegratorArg::Bdf2 => Integrator::Bdf2,
         },
         vtu_every: a.vtu_every,
         mcap_every: a.mcap_every,

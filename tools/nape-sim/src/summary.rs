@@ -142,6 +142,7 @@ impl Summary {
             integrator: match opts.integrator {
                 Integrator::Trapezoidal => "newmark".into(),
                 Integrator::BackwardEuler => "backward-euler".into(),
+                Integrator::Bdf2 => "bdf2".into(),
             },
             reduced_modes: opts.reduced_modes,
             steps_planned: steps,

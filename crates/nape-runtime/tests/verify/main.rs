@@ -4,6 +4,7 @@
 //! the measured figures.
 #![allow(clippy::unwrap_used, clippy::needless_range_loop, missing_docs)]
 
+mod bdf2;
 mod cantilever;
 mod common;
 mod cook;

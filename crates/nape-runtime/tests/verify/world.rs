@@ -45,7 +45,7 @@ fn scene(gravity: [f64; 3]) -> Option<Scene> {
 
 /// Test options: energy evaluated at the end of every step, so that `World::energy` is the
 /// state's after the step.
-fn options(integrator: Integrator, newton: usize) -> Options {
+pub(crate) fn options(integrator: Integrator, newton: usize) -> Options {
     Options {
         integrator,
         newton_iterations: newton,
@@ -97,7 +97,14 @@ fn free_rigid_body_conserves_energy_and_angular_momentum() {
 
 /// A pendulum: a static base and a bob (mass m, inertia i about its centre) hanging a
 /// distance d below a pivot at (0, 0, 1), started at angle `angle` about x.
-fn pendulum(kind: JointKind, m: f64, i: f64, d: f64, angle: f64, limits: [[f64; 2]; 3]) -> Model {
+pub(crate) fn pendulum(
+    kind: JointKind,
+    m: f64,
+    i: f64,
+    d: f64,
+    angle: f64,
+    limits: [[f64; 2]; 3],
+) -> Model {
     let mut model = Model::default();
     model.bodies.push(body(
         "base",
@@ -564,7 +571,7 @@ fn spring_chain_hangs_at_the_analytic_equilibrium() {
     assert!(skin[0] == [0.0, 0.0, 0.0]);
 }
 
-fn oscillator(k: f64, m: f64) -> Model {
+pub(crate) fn oscillator(k: f64, m: f64) -> Model {
     let mut model = chain(1, m, k, 0.0, 0.1);
     model.scene = scene([0.0; 3]);
     model
@@ -601,6 +608,7 @@ fn trapezoidal_conserves_and_backward_euler_dissipates_oscillator_energy() {
                 assert!(!increased);
                 assert!(end < 0.5, "{end}");
             }
+            Integrator::Bdf2 => unreachable!("not in this test"),
         }
     }
 }
