@@ -434,6 +434,9 @@ pub struct World {
     // lines
     points: Vec<Point>,
     springs: Vec<(Line, Spring)>,
+    /// Per spring, whether a reduced piece's modes carry it (a tie inside the piece): its
+    /// tension is read out, its force is the piece's modal stiffness.
+    absorbed: Vec<bool>,
     spring_tension: Vec<f64>,
     actuators: Vec<(Line, PeckMuscle)>,
     actuator_tension: Vec<f64>,
@@ -1014,6 +1017,7 @@ impl World {
             reduced_owner: Vec::new(),
             external_nodes: Vec::new(),
             joint_reaction: Vec::new(),
+            absorbed: vec![false; model.springs.len()],
             history: None,
             step_start: None,
         };
@@ -1852,6 +1856,15 @@ impl World {
             let xb = self.point_position(&self.points[line.b]);
             let va = self.point_velocity(&self.points[line.a]);
             let vb = self.point_velocity(&self.points[line.b]);
+            if is_spring && self.absorbed[l] {
+                let d = xb - xa;
+                let n = d.try_normalize(0.0).unwrap_or_else(Vector3::zeros);
+                self.spring_tension[l] = self.springs[l]
+                    .1
+                    .tension(d.norm(), n.dot(&(vb - va)))
+                    .tension;
+                continue;
+            }
             let pa = [Point3::from(xa), Point3::from(xb)];
             let vv = [va, vb];
             let (lf, tension) = if is_spring {

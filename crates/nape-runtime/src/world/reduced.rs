@@ -17,7 +17,7 @@
 //! `[I, −R [sₓ], R Φₓ]`.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-use nape_format::{Model, Motion};
+use nape_format::{Anchor, Model, Motion, SpringKind};
 use nape_linalg::{Assembly, LinalgError, SymMatrix};
 
 use super::{Point, Rigid, RuntimeError, World};
@@ -95,6 +95,9 @@ pub(crate) struct EmbeddedPoint {
     pub rest: Vector3<f64>,
     /// `3 × r`, row-major.
     pub phi: Vec<f64>,
+    /// The offset now, `rest + Φ q`, and its rate `Φ q̇` (kept by [`World::sync_pieces`]:
+    /// every line end reads them several times an evaluation).
+    pub now: (Vector3<f64>, Vector3<f64>),
 }
 
 impl EmbeddedPoint {
@@ -106,11 +109,13 @@ impl EmbeddedPoint {
 
 /// Lowest `count` free–free modes of a piece (`count` is capped at its `3 n − 6`
 /// deformation modes): eigenvalues ascending and `Φ` node-major as in [`Piece::phi`].
-/// `elements` are the piece's elements with their node indices local to the piece.
+/// `elements` are the piece's elements with their node indices local to the piece; `ties`
+/// are springs inside it, `(a, b, K)` with the stiffness `K` of the difference `x_b − x_a`.
 pub(crate) fn lowest_modes(
     rest: &[Vector3<f64>],
     masses: &[f64],
     elements: &[(&Element, Vec<usize>)],
+    ties: &[(usize, usize, Matrix3<f64>)],
     count: usize,
 ) -> Result<(Vec<f64>, Vec<f64>), LinalgError> {
     let n = rest.len();
@@ -119,13 +124,21 @@ pub(crate) fn lowest_modes(
     if count == 0 {
         return Ok((Vec::new(), Vec::new()));
     }
-    let pairs = elements.iter().flat_map(|(_, nodes)| {
-        nodes.iter().flat_map(move |&a| {
-            nodes.iter().flat_map(move |&b| {
-                (0..3).flat_map(move |r| (0..3).map(move |c| (3 * a + r, 3 * b + c)))
-            })
+    let block =
+        |a: usize, b: usize| (0..3).flat_map(move |r| (0..3).map(move |c| (3 * a + r, 3 * b + c)));
+    let pairs = elements
+        .iter()
+        .flat_map(move |(_, nodes)| {
+            nodes
+                .iter()
+                .flat_map(move |&a| nodes.iter().flat_map(move |&b| block(a, b)))
         })
-    });
+        .chain(ties.iter().flat_map(move |&(a, b, _)| {
+            block(a, a)
+                .chain(block(b, b))
+                .chain(block(a, b))
+                .chain(block(b, a))
+        }));
     let mut k = SymMatrix::from_pattern(dim, pairs);
     for (e, nodes) in elements {
         for (a, &na) in nodes.iter().enumerate() {
@@ -139,6 +152,20 @@ pub(crate) fn lowest_modes(
                         {
                             k.values_mut()[slot] += blk[(r, c)];
                         }
+                    }
+                }
+            }
+        }
+    }
+    for (a, b, kt) in ties {
+        for (na, nb, sign) in [(*a, *a, 1.0), (*b, *b, 1.0), (*a, *b, -1.0), (*b, *a, -1.0)] {
+            for r in 0..3 {
+                for c in 0..3 {
+                    let (i, j) = (3 * na + r, 3 * nb + c);
+                    if i >= j
+                        && let Some(slot) = k.slot(i, j)
+                    {
+                        k.values_mut()[slot] += sign * kt[(r, c)];
                     }
                 }
             }
@@ -194,6 +221,78 @@ impl World {
             let n_pieces = labels.iter().copied().max().map_or(0, |m| m + 1);
             pieces.resize(first + n_pieces, Vec::new());
         }
+        // Ties join the pieces of one muscle into one reduced piece; they become part of its
+        // modal stiffness and are no longer evaluated as springs.
+        let node_particle = |a: u32| match model.anchors.get(a as usize) {
+            Some(Anchor::FeNode { fe_body, node }) => self
+                .fe_node_offsets
+                .get(*fe_body as usize)
+                .map(|o| o + *node as usize),
+            _ => None,
+        };
+        let mut ties: Vec<(usize, usize, usize)> = (0..model.springs.len())
+            .filter(|&s| model.springs.kind[s] == SpringKind::Tie)
+            .filter_map(|s| {
+                let [a, b] = model.springs.anchors[s];
+                Some((s, node_particle(a)?, node_particle(b)?))
+            })
+            .filter(|&(_, a, b)| piece_of_node[a].is_some() && piece_of_node[b].is_some())
+            .collect();
+        // Only pieces that their ties hold rigidly to each other are joined: three ties or
+        // more whose ends span a plane on both sides. Fewer would leave the two free to move
+        // against each other, a mechanism that linear modes cannot carry through large
+        // motion; those ties stay springs between two reduced pieces.
+        let mut ends: std::collections::BTreeMap<
+            (usize, usize),
+            (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
+        > = Default::default();
+        for &(_, a, b) in &ties {
+            let (pa, pb) = (piece_of_node[a].unwrap_or(0), piece_of_node[b].unwrap_or(0));
+            let (key, (xa, xb)) = if pa <= pb {
+                ((pa, pb), (self.x[a], self.x[b]))
+            } else {
+                ((pb, pa), (self.x[b], self.x[a]))
+            };
+            let e = ends.entry(key).or_default();
+            e.0.push(xa);
+            e.1.push(xb);
+        }
+        ties.retain(|&(_, a, b)| {
+            let (pa, pb) = (piece_of_node[a].unwrap_or(0), piece_of_node[b].unwrap_or(0));
+            pa == pb
+                || ends
+                    .get(&(pa.min(pb), pa.max(pb)))
+                    .is_some_and(|(ea, eb)| spans_a_plane(ea) && spans_a_plane(eb))
+        });
+        let mut joined: Vec<usize> = (0..pieces.len()).collect();
+        fn root(joined: &mut [usize], mut p: usize) -> usize {
+            while joined[p] != p {
+                joined[p] = joined[joined[p]];
+                p = joined[p];
+            }
+            p
+        }
+        for &(_, a, b) in &ties {
+            let (ra, rb) = (
+                root(&mut joined, piece_of_node[a].unwrap_or(0)),
+                root(&mut joined, piece_of_node[b].unwrap_or(0)),
+            );
+            joined[ra.max(rb)] = ra.min(rb);
+        }
+        let mut compact = vec![usize::MAX; pieces.len()];
+        let mut merged = 0;
+        for p in 0..pieces.len() {
+            let r = root(&mut joined, p);
+            if compact[r] == usize::MAX {
+                compact[r] = merged;
+                merged += 1;
+            }
+            compact[p] = compact[r];
+        }
+        for slot in piece_of_node.iter_mut().flatten() {
+            *slot = compact[*slot];
+        }
+        let mut pieces: Vec<Vec<usize>> = vec![Vec::new(); merged];
         for (e, el) in self.elements.iter().enumerate() {
             if let Some(p) = piece_of_node[el.nodes[0] as usize] {
                 pieces[p].push(e);
@@ -264,7 +363,22 @@ impl World {
                     (&el.element, local)
                 })
                 .collect();
-            let (values, phi) = lowest_modes(&rest, &masses, &elem, count)?;
+            let tie_blocks: Vec<(usize, usize, Matrix3<f64>)> = ties
+                .iter()
+                .filter(|&&(_, a, _)| piece_of_node[a] == Some(p))
+                .map(|&(s, a, b)| {
+                    let (k, l0) = (model.springs.k[s], model.springs.rest_length[s]);
+                    let d = self.x[b] - self.x[a];
+                    let stiffness = if l0 >= crate::spring::MIN_LENGTH && d.norm() > 0.0 {
+                        let n = d.normalize();
+                        n * n.transpose() * k
+                    } else {
+                        Matrix3::identity() * k
+                    };
+                    (local_of(a), local_of(b), stiffness)
+                })
+                .collect();
+            let (values, phi) = lowest_modes(&rest, &masses, &elem, &tie_blocks, count)?;
             let rayleigh = self.elements[elements[0]].rayleigh;
             let frame = self.bodies.len();
             let dof = self.ndof;
@@ -298,6 +412,9 @@ impl World {
         }
         self.elements
             .retain(|el| owner[el.nodes[0] as usize].is_none());
+        for &(s, _, _) in &ties {
+            self.absorbed[s] = true;
+        }
         self.pieces = built;
         // Points on the pieces' nodes.
         for p in 0..self.points.len() {
@@ -329,7 +446,12 @@ impl World {
                 }
             }
             self.points[p] = Point::Reduced(self.embedded.len());
-            self.embedded.push(EmbeddedPoint { piece, rest, phi });
+            self.embedded.push(EmbeddedPoint {
+                piece,
+                rest,
+                phi,
+                now: (rest, Vector3::zeros()),
+            });
         }
         self.reduced_owner = owner;
         self.force = vec![0.0; self.ndof];
@@ -354,11 +476,14 @@ impl World {
             phi[c * r..(c + 1) * r]
                 .copy_from_slice(&pc.phi[(3 * local + c) * r..(3 * local + c + 1) * r]);
         }
-        self.embedded.push(EmbeddedPoint {
+        let mut point = EmbeddedPoint {
             piece,
             rest: pc.rest[local],
             phi,
-        });
+            now: (Vector3::zeros(), Vector3::zeros()),
+        };
+        point.now = point.offset(&pc.q, &pc.qd);
+        self.embedded.push(point);
         self.points.push(Point::Reduced(self.embedded.len() - 1));
         self.points.len() - 1
     }
@@ -391,13 +516,16 @@ impl World {
     /// The frame of embedded point `e`, its offset in the frame and the offset's rate.
     pub(super) fn embedded_offset(&self, e: usize) -> (&Rigid, Vector3<f64>, Vector3<f64>) {
         let ep = &self.embedded[e];
-        let piece = &self.pieces[ep.piece];
-        let (s, sd) = ep.offset(&piece.q, &piece.qd);
-        (&self.bodies[piece.frame], s, sd)
+        let (s, sd) = ep.now;
+        (&self.bodies[self.pieces[ep.piece].frame], s, sd)
     }
 
     /// Sets the pieces' node positions and velocities from their frames and modes.
     pub(super) fn sync_pieces(&mut self) {
+        for ep in &mut self.embedded {
+            let piece = &self.pieces[ep.piece];
+            ep.now = ep.offset(&piece.q, &piece.qd);
+        }
         for piece in &self.pieces {
             let b = &self.bodies[piece.frame];
             for (i, &n) in piece.nodes.iter().enumerate() {
@@ -457,4 +585,24 @@ impl World {
             }
         }
     }
+}
+
+/// Whether `points` do not all lie on one line (to a thousandth of their extent).
+fn spans_a_plane(points: &[Vector3<f64>]) -> bool {
+    let Some(&p0) = points.first() else {
+        return false;
+    };
+    let Some(&p1) = points.iter().max_by(|a, b| {
+        (*a - p0)
+            .norm_squared()
+            .total_cmp(&(*b - p0).norm_squared())
+    }) else {
+        return false;
+    };
+    let axis = p1 - p0;
+    let extent = axis.norm();
+    extent > 0.0
+        && points
+            .iter()
+            .any(|p| axis.cross(&(p - p0)).norm() / extent > 1e-3 * extent)
 }

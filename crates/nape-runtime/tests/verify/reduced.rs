@@ -147,28 +147,32 @@ fn the_nodes_of_a_reduced_piece_cannot_be_set_directly() {
 }
 
 /// Mass-weighted mean velocity of FE nodes `range` of the sample's FE body.
-fn mean_velocity(world: &World, masses: &[f64], range: std::ops::Range<usize>) -> Vector3<f64> {
+fn mean_velocity(world: &World, masses: &[f64], nodes: &[usize]) -> Vector3<f64> {
     let v = world.particle_velocities();
-    let m: f64 = masses[range.clone()].iter().sum();
-    range.fold(Vector3::zeros(), |a, i| a + v[i] * masses[i]) / m
+    let m: f64 = nodes.iter().map(|&i| masses[i]).sum();
+    nodes
+        .iter()
+        .fold(Vector3::zeros(), |a, &i| a + v[i] * masses[i])
+        / m
 }
 
 #[test]
 fn the_sample_model_reduced_has_the_full_models_momentum_balance_and_survives_large_steps() {
     // The sample's springs pull its three one-element pieces with up to ~800 N at rest: a
     // hard case for light frames (without their rotational geometric stiffness they blew up
-    // at any step).
+    // at any step). Its single tie (hex to tet) does not hold the two rigidly, so it stays a
+    // spring between two reduced pieces.
     let model = nape_format::sample::sample_model();
     let masses = model.fe_bodies[0].node_masses.clone();
-    let pieces = [0..8, 8..14, 14..18];
+    let pieces: [Vec<usize>; 3] = [(0..8).collect(), (8..14).collect(), (14..18).collect()];
     let dt = 1e-9;
     let mut full = World::new(&model, reduced(0, Integrator::BackwardEuler, 0)).unwrap();
     let mut red = World::new(&model, reduced(4, Integrator::BackwardEuler, 0)).unwrap();
     full.step(dt).unwrap();
     red.step(dt).unwrap();
     for p in &pieces {
-        let a = mean_velocity(&full, &masses, p.clone()) / dt;
-        let b = mean_velocity(&red, &masses, p.clone()) / dt;
+        let a = mean_velocity(&full, &masses, p) / dt;
+        let b = mean_velocity(&red, &masses, p) / dt;
         assert!(
             (a - b).norm() <= 1e-5 * a.norm().max(10.0),
             "piece {p:?}: {a} vs {b}"
@@ -187,5 +191,105 @@ fn the_sample_model_reduced_has_the_full_models_momentum_balance_and_survives_la
                 panic!("{modes} modes: step {k} failed: {e}");
             }
         }
+    }
+}
+
+/// The hanging box with a hex (8 nodes, 0.8 g, same FE body) below it, its own piece: its top
+/// corners coincide with the box's bottom corners and are tied to them by zero-length springs
+/// (linear, so that the full model and the reduced one with every mode have one static
+/// equilibrium; a tie with a rest length also has the geometric stiffness of its tension,
+/// which the modes, linear at rest, leave out, as they do the elements').
+fn box_with_a_tied_hex() -> nape_format::Model {
+    use nape_format::{Anchor, ElementKind, SpringKind};
+    let (mut model, _, _) = hanging_box(2.0e3);
+    let fe = &mut model.fe_bodies[0];
+    let base = fe.nodes.len() as u32;
+    let corners = [(0.0, 0.0), (0.01, 0.0), (0.01, 0.01), (0.0, 0.01)];
+    for z in [-0.01, 0.0] {
+        for (x, y) in corners {
+            fe.nodes.push([x, y, z]);
+            fe.node_masses.push(1e-4);
+        }
+    }
+    fe.element_kinds.push(ElementKind::Hex8);
+    fe.connectivity.extend(base..base + 8);
+    fe.rest_volumes.push(1e-6);
+    for (c, (x, y)) in corners.iter().enumerate() {
+        let above = fe
+            .nodes
+            .iter()
+            .position(|p| (p[0] - x).abs() + (p[1] - y).abs() + p[2].abs() < 1e-12)
+            .unwrap() as u32;
+        let a = model.anchors.len() as u32;
+        model.anchors.push(Anchor::FeNode {
+            fe_body: 0,
+            node: base + 4 + c as u32,
+        });
+        model.anchors.push(Anchor::FeNode {
+            fe_body: 0,
+            node: above,
+        });
+        model
+            .springs
+            .push(SpringKind::Tie, [a, a + 1], 1.0e4, 0.0, 0.0);
+    }
+    model
+}
+
+#[test]
+fn ties_inside_a_reduced_piece_become_its_modal_stiffness() {
+    let model = box_with_a_tied_hex();
+    let hex_weight = 9.8 * 8e-4;
+    let ties: Vec<usize> = (0..model.springs.len())
+        .filter(|&s| model.springs.kind[s] == nape_format::SpringKind::Tie)
+        .collect();
+    let settle = |modes: usize| {
+        let mut world = World::new(&model, reduced(modes, Integrator::BackwardEuler, 10)).unwrap();
+        for _ in 0..400 {
+            world.step(0.01).unwrap();
+        }
+        world
+    };
+    let full = settle(0);
+    // The two pieces are one reduced piece: one frame and its modes. Two ties (along one
+    // edge) would leave a hinge: then the pieces stay apart, the ties springs.
+    let four = World::new(&model, reduced(4, Integrator::BackwardEuler, 0)).unwrap();
+    assert_eq!(four.dofs(), 6 + 4, "the tied pieces were not merged");
+    let mut hinged = model.clone();
+    let keep: Vec<usize> = (0..hinged.springs.len())
+        .filter(|&s| hinged.springs.kind[s] != nape_format::SpringKind::Tie || s < ties[2])
+        .collect();
+    let s = &mut hinged.springs;
+    (s.kind, s.anchors, s.k, s.d, s.rest_length) = (
+        keep.iter().map(|&i| s.kind[i]).collect(),
+        keep.iter().map(|&i| s.anchors[i]).collect(),
+        keep.iter().map(|&i| s.k[i]).collect(),
+        keep.iter().map(|&i| s.d[i]).collect(),
+        keep.iter().map(|&i| s.rest_length[i]).collect(),
+    );
+    let hinged = World::new(&hinged, reduced(4, Integrator::BackwardEuler, 0)).unwrap();
+    assert_eq!(hinged.dofs(), 2 * (6 + 4), "two ties merged the pieces");
+    // With every mode, the static equilibrium is the full model's.
+    let all = settle(1000);
+    let (a, b) = (full.fe_nodes(0), all.fe_nodes(0));
+    let rest = &model.fe_bodies[0].nodes;
+    let (gap, moved) = a
+        .iter()
+        .zip(b)
+        .zip(rest)
+        .fold((0.0f64, 0.0f64), |(g, m), ((p, q), r)| {
+            (g.max((p - q).norm()), m.max((p - Vector3::from(*r)).norm()))
+        });
+    println!(
+        "hex tied below the box: full vs reduced (every mode) {gap:.3e} m, moved {moved:.3e} m"
+    );
+    assert!(gap < 1e-3 * moved, "{gap} vs {moved}");
+    // The absorbed ties still report their tensions: together they carry the hex.
+    for world in [&full, &all] {
+        let carried: f64 = ties.iter().map(|&s| world.spring_forces()[s]).sum();
+        assert!(
+            (carried - hex_weight).abs() < 1e-3 * hex_weight,
+            "ties carry {carried} N of {hex_weight} N"
+        );
     }
 }
