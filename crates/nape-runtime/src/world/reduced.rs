@@ -242,10 +242,7 @@ impl World {
         // more whose ends span a plane on both sides. Fewer would leave the two free to move
         // against each other, a mechanism that linear modes cannot carry through large
         // motion; those ties stay springs between two reduced pieces.
-        let mut ends: std::collections::BTreeMap<
-            (usize, usize),
-            (Vec<Vector3<f64>>, Vec<Vector3<f64>>),
-        > = Default::default();
+        let mut ends: std::collections::BTreeMap<(usize, usize), TieEnds> = Default::default();
         for &(_, a, b) in &ties {
             let (pa, pb) = (piece_of_node[a].unwrap_or(0), piece_of_node[b].unwrap_or(0));
             let (key, (xa, xb)) = if pa <= pb {
@@ -586,6 +583,9 @@ impl World {
         }
     }
 }
+
+/// The tie ends on either side of a pair of pieces.
+type TieEnds = (Vec<Vector3<f64>>, Vec<Vector3<f64>>);
 
 /// Whether `points` do not all lie on one line (to a thousandth of their extent).
 fn spans_a_plane(points: &[Vector3<f64>]) -> bool {
