@@ -505,6 +505,8 @@ pub struct World {
     history: Option<bdf2::History>,
     /// [`Integrator::Bdf2`]: the unshifted state at the start of the step under way.
     step_start: Option<bdf2::History>,
+    /// [`Integrator::Bdf2`]: the buffers of the history a step replaced, reused.
+    spare: Option<bdf2::History>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -1020,6 +1022,7 @@ impl World {
             absorbed: vec![false; model.springs.len()],
             history: None,
             step_start: None,
+            spare: None,
         };
         for (v, sp) in skin_particle.iter().enumerate() {
             let Some(p) = sp else { continue };
@@ -2531,7 +2534,8 @@ impl World {
         // previous step of the same length.
         let mut h = dt;
         if self.options.integrator == Integrator::Bdf2 {
-            let start = self.snapshot(dt);
+            let mut start = self.spare.take().unwrap_or_default();
+            self.snapshot_into(&mut start, dt);
             let prev = self.history.take();
             if let Some(p) = prev.as_ref().filter(|p| (p.dt - dt).abs() <= 1e-9 * dt) {
                 self.shift_to_bdf2_start(p);
@@ -2819,7 +2823,7 @@ impl World {
         report.energy = self.energy;
         report.time = self.time;
         if let Some(start) = self.step_start.take() {
-            self.history = Some(start);
+            self.spare = self.history.replace(start);
         }
         Ok(report)
     }

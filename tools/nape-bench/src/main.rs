@@ -59,6 +59,9 @@ struct Args {
     /// Newton iterations to run (0: one linearized solve).
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
     newton: Vec<usize>,
+    /// Integrators to run (the reference is backward Euler either way).
+    #[arg(long, value_delimiter = ',', default_value = "backward-euler")]
+    integrators: Vec<speed::BenchIntegrator>,
     /// FE models to run: 0 the full corotated FE model, N > 0 every FE piece reduced to a
     /// frame and its N lowest modes (`Options::reduced_modes`); errors are against the
     /// reference of the full model either way.
@@ -236,6 +239,7 @@ fn run(args: &Args) -> Result<Report, BenchError> {
     let world = World::new(
         &model,
         Setting {
+            integrator: speed::BenchIntegrator::BackwardEuler,
             threads: 1,
             newton_iterations: 0,
             reduced_modes: 0,
@@ -271,10 +275,13 @@ fn run(args: &Args) -> Result<Report, BenchError> {
         .iter()
         .flat_map(|&threads| {
             args.newton.iter().flat_map(move |&newton_iterations| {
-                args.modes.iter().map(move |&reduced_modes| Setting {
-                    threads,
-                    newton_iterations,
-                    reduced_modes,
+                args.modes.iter().flat_map(move |&reduced_modes| {
+                    args.integrators.iter().map(move |&integrator| Setting {
+                        integrator,
+                        threads,
+                        newton_iterations,
+                        reduced_modes,
+                    })
                 })
             })
         })
@@ -289,7 +296,8 @@ fn run(args: &Args) -> Result<Report, BenchError> {
     let mut runs = Vec::new();
     for setting in settings_run {
         bar.set_message(format!(
-            "timing {} thread(s), Newton {}, {}",
+            "timing {}, {} thread(s), Newton {}, {}",
+            setting.integrator.label(),
             setting.threads,
             setting.newton_iterations,
             setting.fe_label()

@@ -242,7 +242,7 @@ impl Report {
         };
         let _ = writeln!(
             s,
-            "Each run: backward Euler, direct solve, dt = {:.5} s, {} steps ({:.2} s of the \
+            "Each run: direct solve, dt = {:.5} s, {} steps ({:.2} s of the \
              scene). Skin error over every skin vertex and frame against the reference: backward \
              Euler at dt/{}, Newton ≤ {} iterations to {:e} m, {origin}; the reference skin moves \
              up to {:.1} mm.\n",
@@ -256,11 +256,11 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "| FE model | threads | Newton iterations | solves per step | steps/s (wall) | steps \
+            "| integrator | FE model | threads | Newton iterations | solves per step | steps/s (wall) | steps \
              per CPU s (stepping thread) | CPU ms per step (all threads) | median step (wall ms) \
              | RMS skin error (mm) | max skin error (mm) |"
         );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
         for run in &self.runs {
             let newton = if run.setting.newton_iterations == 0 {
                 "0 (one linearized solve)".to_string()
@@ -269,7 +269,8 @@ impl Report {
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {newton} | {:.2} | {:.1} | {} | {} | {:.2} | {:.4} | {:.3} |",
+                "| {} | {} | {} | {newton} | {:.2} | {:.1} | {} | {} | {:.2} | {:.4} | {:.3} |",
+                run.setting.integrator.label(),
                 run.setting.fe_label(),
                 run.setting.threads,
                 run.solves_per_step,
@@ -292,8 +293,9 @@ impl Report {
                     .steps_per_cpu_second()
                     .unwrap_or(b.steps_per_wall_second());
                 format!(
-                    "the fastest one-thread setting within {TARGET_RMS_MM} mm RMS is Newton {} \
-                     ({}) at {cpu:.1} steps per CPU second (RMS {:.3} mm): {}",
+                    "the fastest one-thread setting within {TARGET_RMS_MM} mm RMS is {}, Newton \
+                     {} ({}) at {cpu:.1} steps per CPU second (RMS {:.3} mm): {}",
+                    b.setting.integrator.label(),
                     b.setting.newton_iterations,
                     b.setting.fe_label(),
                     b.error.rms_mm,
@@ -318,6 +320,7 @@ impl Report {
                 "Backward Euler, one linearized solve, one thread, {}, dt = {:.5} s; each \
                  model's scene stepped {} times after 2 untimed steps.\n",
                 Setting {
+                    integrator: crate::speed::BenchIntegrator::BackwardEuler,
                     threads: 1,
                     newton_iterations: 0,
                     reduced_modes: sc.reduced_modes,

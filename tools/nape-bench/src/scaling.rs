@@ -58,6 +58,7 @@ pub fn measure(
     })?;
     let what = file.display().to_string();
     let setting = Setting {
+        integrator: crate::speed::BenchIntegrator::BackwardEuler,
         threads: 1,
         newton_iterations: 0,
         reduced_modes,

@@ -12,9 +12,31 @@ use std::time::Instant;
 use crate::clock::Clocks;
 use crate::reference::Frames;
 
+/// The time integrator of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum BenchIntegrator {
+    /// Backward Euler (the runtime's default).
+    BackwardEuler,
+    /// BDF2 (`Integrator::Bdf2`).
+    Bdf2,
+}
+
+impl BenchIntegrator {
+    /// The name in tables: `backward Euler` or `BDF2`.
+    pub fn label(self) -> &'static str {
+        match self {
+            BenchIntegrator::BackwardEuler => "backward Euler",
+            BenchIntegrator::Bdf2 => "BDF2",
+        }
+    }
+}
+
 /// What a run varies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub struct Setting {
+    /// The time integrator.
+    pub integrator: BenchIntegrator,
     /// `Options::threads`.
     pub threads: usize,
     /// `Options::newton_iterations` (0: one linearized solve per step).
@@ -34,10 +56,13 @@ impl Setting {
         }
     }
 
-    /// The runtime options: backward Euler, direct solve, the default Newton tolerance.
+    /// The runtime options: the integrator, direct solve, the default Newton tolerance.
     pub fn options(&self) -> Options {
         Options {
-            integrator: Integrator::BackwardEuler,
+            integrator: match self.integrator {
+                BenchIntegrator::BackwardEuler => Integrator::BackwardEuler,
+                BenchIntegrator::Bdf2 => Integrator::Bdf2,
+            },
             newton_iterations: self.newton_iterations,
             threads: self.threads,
             reduced_modes: self.reduced_modes,

@@ -27,7 +27,7 @@ type BodyState = (
 );
 
 /// The state at the start of the last completed step, and that step's length.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub(super) struct History {
     /// Length of the step that followed this state, s.
     pub dt: f64,
@@ -46,25 +46,22 @@ fn shifted(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
 }
 
 impl World {
-    /// The current state, as the history of a step of length `dt` about to start.
-    pub(super) fn snapshot(&self, dt: f64) -> History {
-        History {
-            dt,
-            x: self.x.clone(),
-            v: self.v.clone(),
-            bodies: self
-                .bodies
-                .iter()
-                .map(|b| (b.pos, b.rot, b.v, b.w))
-                .collect(),
-            #[cfg(feature = "fem")]
-            modes: self
-                .pieces
-                .iter()
-                .map(|p| (p.q.clone(), p.qd.clone()))
-                .collect(),
-            #[cfg(not(feature = "fem"))]
-            modes: Vec::new(),
+    /// The current state into `h` (its buffers reused), as the history of a step of length
+    /// `dt` about to start.
+    pub(super) fn snapshot_into(&self, h: &mut History, dt: f64) {
+        h.dt = dt;
+        h.x.clone_from(&self.x);
+        h.v.clone_from(&self.v);
+        h.bodies.clear();
+        h.bodies
+            .extend(self.bodies.iter().map(|b| (b.pos, b.rot, b.v, b.w)));
+        #[cfg(feature = "fem")]
+        {
+            h.modes.resize(self.pieces.len(), Default::default());
+            for (m, p) in h.modes.iter_mut().zip(&self.pieces) {
+                m.0.clone_from(&p.q);
+                m.1.clone_from(&p.qd);
+            }
         }
     }
 
