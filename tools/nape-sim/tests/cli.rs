@@ -323,3 +323,29 @@ fn reduced_fe_pieces_run_with_fewer_unknowns_and_are_recorded_in_the_summary() {
         dofs[1]
     );
 }
+
+#[test]
+fn bdf2_runs_and_is_recorded_in_the_summary() {
+    // 0.2 s: the sample's gram-sized pieces on 800 N springs are far from resolved at 0.02 s,
+    // and BDF2 trips the speed limit at step 21 where backward Euler keeps going
+    // (docs/runtime.md, "Integrator choice").
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = sample(dir.path());
+    let out = dir.path().join("run");
+    let o = run(&[
+        s(&model),
+        "--out",
+        s(&out),
+        "--dt",
+        "0.02",
+        "--integrator",
+        "bdf2",
+        "--duration",
+        "0.2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sm = summary(&out);
+    assert_eq!(sm["failures"], serde_json::json!([]));
+    assert_eq!(sm["integrator"], "bdf2");
+    assert_eq!(sm["steps"], sm["steps_planned"]);
+}
