@@ -37,6 +37,7 @@ fn simulate(model: &Model, duration: f64, lbs: bool) -> Run {
         progress: false,
         max_inverted: 0,
         reduced_modes: 0,
+        reduced_min_nodes: 0,
     })
     .expect("simulate");
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);

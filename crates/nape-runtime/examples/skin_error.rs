@@ -8,7 +8,8 @@
 //! `NAPE_REFERENCE_INTEGRATOR=bdf2` its integrator (backward Euler);
 //! `NAPE_TEST_SUBSTEPS=k` runs the tested setting at dt/k, compared every k steps;
 //! `NAPE_MODES=r` and `NAPE_REFERENCE_MODES=r` run the tested setting and the reference with
-//! reduced FE pieces (`Options::reduced_modes`); `NAPE_JAW_FORCE=F` pushes the body named
+//! reduced FE pieces (`Options::reduced_modes`; `NAPE_MIN_NODES=n`, both runs: only pieces of
+//! n nodes or more, `Options::reduced_min_nodes`); `NAPE_JAW_FORCE=F` pushes the body named
 //! `mandible` up with F newtons at its centre of mass in both runs (a stand-in for jaw-closing
 //! tone, docs/runtime.md "Reduced FE pieces").
 
@@ -104,6 +105,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         newton_tolerance: 1e-9,
         end_of_step_evaluation: false,
         reduced_modes: env_or("NAPE_REFERENCE_MODES", 0),
+        reduced_min_nodes: env_or("NAPE_MIN_NODES", 0),
         ..Options::default()
     };
     let cache = std::env::var("NAPE_REFERENCE").ok();
@@ -140,6 +142,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         linear_solver,
         end_of_step_evaluation: false,
         reduced_modes: env_or("NAPE_MODES", 0),
+        reduced_min_nodes: env_or("NAPE_MIN_NODES", 0),
         ..Options::default()
     };
     let k = env_or("NAPE_TEST_SUBSTEPS", 1);

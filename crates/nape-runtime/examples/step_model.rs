@@ -2,7 +2,8 @@
 //! time spent per step: `cargo run --release -p nape-runtime --example step_model -- FILE
 //! [STEPS] [dt] [be|tr|bdf2] [direct|stale:N] [newton] [threads] [end|noend]` (`NAPE_STALE_TOL`
 //! sets the stale factor's GMRES tolerance, default 1e-8; `NAPE_WARP` warps it; `NAPE_MODES=r`
-//! reduces the FE pieces to a frame and r modes each, `Options::reduced_modes`). The runtime
+//! reduces the FE pieces to a frame and r modes each, `Options::reduced_modes`, and
+//! `NAPE_MIN_NODES=n` only those of n nodes or more, `Options::reduced_min_nodes`). The runtime
 //! library itself reads no files; this example does, through `nape_format::read_file`.
 
 use std::time::Instant;
@@ -72,6 +73,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         end_of_step_evaluation: end_eval,
         warp_stale_factor: std::env::var("NAPE_WARP").is_ok(),
         reduced_modes: std::env::var("NAPE_MODES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0),
+        reduced_min_nodes: std::env::var("NAPE_MIN_NODES")
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(0),

@@ -215,6 +215,9 @@ pub struct Options {
     /// its frame, and springs and anchors on its nodes act on the frame and the modes
     /// (docs/runtime.md, "Reduced FE pieces"). A piece has at most `3 n − 6` modes.
     pub reduced_modes: usize,
+    /// With [`Options::reduced_modes`], only pieces of at least this many nodes are reduced;
+    /// smaller ones stay full FE (0, the default: every piece).
+    pub reduced_min_nodes: usize,
 }
 
 impl Default for Options {
@@ -235,6 +238,7 @@ impl Default for Options {
             post_stabilization: true,
             end_of_step_evaluation: false,
             reduced_modes: 0,
+            reduced_min_nodes: 0,
         }
     }
 }
@@ -345,7 +349,10 @@ impl Rigid {
 #[cfg_attr(not(feature = "fem"), allow(dead_code))]
 struct FeElem {
     element: Element,
+    /// Its nodes' particles.
     nodes: [u32; fem::MAX_NODES],
+    /// Their first unknowns (`3 p` unless some FE pieces are reduced).
+    dofs: [u32; fem::MAX_NODES],
     rayleigh: Rayleigh,
 }
 
@@ -484,9 +491,11 @@ pub struct World {
     skin_carrier: Vec<(usize, Carrier)>,
     /// The model's bodies (the first of `bodies`; the reduced pieces' frames follow).
     model_bodies: usize,
-    /// Leading particles without unknowns of their own (the nodes of reduced FE pieces):
-    /// particle `p ≥ shift` has the unknowns `3 (p − shift) ..`.
-    shift: usize,
+    /// The particles with unknowns of their own, in the order of their unknowns (all but the
+    /// nodes of reduced FE pieces).
+    free: Vec<usize>,
+    /// Per particle, its first unknown (`usize::MAX` for a node of a reduced piece).
+    dof_of: Vec<usize>,
     /// Reduced FE pieces ([`Options::reduced_modes`]).
     #[cfg(feature = "fem")]
     pieces: Vec<reduced::Piece>,
@@ -688,6 +697,7 @@ impl World {
                 elements.push(FeElem {
                     element,
                     nodes,
+                    dofs: nodes.map(|p| 3 * p),
                     rayleigh,
                 });
             }
@@ -1011,7 +1021,8 @@ impl World {
             body_rot_factor: Vec::new(),
             skin_carrier: Vec::new(),
             model_bodies: model.bodies.len(),
-            shift: 0,
+            free: (0..np).collect(),
+            dof_of: (0..np).map(|p| 3 * p).collect(),
             #[cfg(feature = "fem")]
             pieces: Vec::new(),
             #[cfg(feature = "fem")]
@@ -1775,7 +1786,8 @@ impl World {
         let mut kinetic = 0.0;
         // Masses and gravity.
         // Rayleigh's α M term with the system's (the model's) masses, once per particle.
-        for p in self.shift..self.x.len() {
+        for i in 0..self.free.len() {
+            let p = self.free[i];
             let m = self.mass[p];
             let am = self.alpha[p] * m;
             let d = self.pdof(p);
@@ -2389,10 +2401,10 @@ impl World {
         let mut info = if fresh || !self.options.warp_stale_factor {
             gmres(asm.matrix(), rhs, sol, ldlt, tol, 30, budget)
         } else {
-            let q: Vec<Matrix3<f64>> = self.node_rot[self.shift..]
+            let q: Vec<Matrix3<f64>> = self
+                .free
                 .iter()
-                .zip(&self.node_rot_factor[self.shift..])
-                .map(|(now, then)| now * then.transpose())
+                .map(|&p| self.node_rot[p] * self.node_rot_factor[p].transpose())
                 .collect();
             let body_q: Vec<(usize, Matrix3<f64>)> = self
                 .bodies
@@ -2640,7 +2652,8 @@ impl World {
             }
             self.asm = asm;
             // Residual R = h [(1 − θ) f₀ + θ f] − M (v − v₀) + gyroscopic.
-            for p in self.shift..self.x.len() {
+            for i in 0..self.free.len() {
+                let p = self.free[i];
                 let m = self.mass[p];
                 for c in 0..3 {
                     let d = self.pdof(p) + c;
@@ -2733,7 +2746,8 @@ impl World {
             }
             // Update the velocities.
             let mut update: f64 = 0.0;
-            for p in self.shift..self.x.len() {
+            for i in 0..self.free.len() {
+                let p = self.free[i];
                 for c in 0..3 {
                     let dv = sol[self.pdof(p) + c];
                     self.v[p][c] += dv;
@@ -2941,10 +2955,10 @@ impl World {
             && self.external_nodes.is_empty()
     }
 
-    /// The first unknown of particle `p` (`p ≥ shift`: not a node of a reduced piece).
+    /// The first unknown of particle `p` (one of `free`: not a node of a reduced piece).
     #[inline]
     fn pdof(&self, p: usize) -> usize {
-        3 * (p - self.shift)
+        self.dof_of[p]
     }
 
     /// Refuses to set the state of a node of a reduced piece (its motion is its piece's).
@@ -2960,7 +2974,8 @@ impl World {
 
     fn velocity_vector(&self) -> Vec<f64> {
         let mut v = vec![0.0; self.ndof];
-        for p in self.shift..self.x.len() {
+        for i in 0..self.free.len() {
+            let p = self.free[i];
             for c in 0..3 {
                 v[self.pdof(p) + c] = self.v[p][c];
             }
@@ -3090,7 +3105,7 @@ fn fe_chunk<A: Adder>(
             }
             if let Some(dl) = delta {
                 for k in 0..n {
-                    let d = 3 * e.nodes[k] as usize;
+                    let d = e.dofs[k] as usize;
                     rd[k] = rt * Vector3::new(dl[d], dl[d + 1], dl[d + 2]);
                 }
             }
@@ -3101,7 +3116,7 @@ fn fe_chunk<A: Adder>(
             if delta.is_some() {
                 e.element.apply_stiffness(&rd[..n], &mut kv[..n]);
                 for i in 0..n {
-                    let di = 3 * e.nodes[i] as usize;
+                    let di = e.dofs[i] as usize;
                     let kd = rot * kv[i];
                     for c in 0..3 {
                         out.kd[di + c] += kd[c];
@@ -3124,7 +3139,7 @@ fn fe_chunk<A: Adder>(
             }
         }
         for k in 0..n {
-            let d = 3 * e.nodes[k] as usize;
+            let d = e.dofs[k] as usize;
             let f = eval.forces[k] + damp[k];
             for c in 0..3 {
                 out.force[d + c] += f[c];
@@ -3135,7 +3150,7 @@ fn fe_chunk<A: Adder>(
             let scale = *hth * *hth + *hth * e.rayleigh.beta;
             e.element
                 .rotated_stiffness_blocks(&rot, scale, |i, j, blk| {
-                    let (di, dj) = (3 * e.nodes[i] as usize, 3 * e.nodes[j] as usize);
+                    let (di, dj) = (e.dofs[i] as usize, e.dofs[j] as usize);
                     if i == j {
                         for r in 0..3 {
                             for c in 0..=r {

@@ -67,6 +67,10 @@ struct Args {
     /// reference of the full model either way.
     #[arg(long, value_delimiter = ',', default_value = "0")]
     modes: Vec<usize>,
+    /// With --modes N > 0, reduce only the FE pieces of at least this many nodes (the
+    /// smaller ones stay full FE; `Options::reduced_min_nodes`).
+    #[arg(long, default_value_t = 0)]
+    min_nodes: usize,
     /// Reference steps per dt.
     #[arg(long, default_value_t = 32)]
     reference_substeps: usize,
@@ -243,6 +247,7 @@ fn run(args: &Args) -> Result<Report, BenchError> {
             threads: 1,
             newton_iterations: 0,
             reduced_modes: 0,
+            reduced_min_nodes: 0,
         }
         .options(),
     )
@@ -281,6 +286,7 @@ fn run(args: &Args) -> Result<Report, BenchError> {
                         threads,
                         newton_iterations,
                         reduced_modes,
+                        reduced_min_nodes: args.min_nodes,
                     })
                 })
             })

@@ -324,6 +324,7 @@ impl Report {
                     threads: 1,
                     newton_iterations: 0,
                     reduced_modes: sc.reduced_modes,
+                    reduced_min_nodes: 0,
                 }
                 .fe_label(),
                 self.dt,

@@ -62,6 +62,7 @@ pub fn measure(
         threads: 1,
         newton_iterations: 0,
         reduced_modes,
+        reduced_min_nodes: 0,
     };
     let mut world =
         World::new(&model, setting.options()).map_err(|source| BenchError::Runtime {

@@ -44,6 +44,8 @@ pub struct Setting {
     /// `Options::reduced_modes` (0: the full FE model; else each FE piece as a frame and
     /// this many modes).
     pub reduced_modes: usize,
+    /// `Options::reduced_min_nodes` (0: every piece reduced).
+    pub reduced_min_nodes: usize,
 }
 
 impl Setting {
@@ -51,6 +53,11 @@ impl Setting {
     pub fn fe_label(&self) -> String {
         if self.reduced_modes == 0 {
             "full FE".into()
+        } else if self.reduced_min_nodes > 0 {
+            format!(
+                "reduced, {} modes, pieces of ≥ {} nodes",
+                self.reduced_modes, self.reduced_min_nodes
+            )
         } else {
             format!("reduced, {} modes", self.reduced_modes)
         }
@@ -66,6 +73,7 @@ impl Setting {
             newton_iterations: self.newton_iterations,
             threads: self.threads,
             reduced_modes: self.reduced_modes,
+            reduced_min_nodes: self.reduced_min_nodes,
             ..Options::default()
         }
     }

@@ -35,6 +35,7 @@ fn simulate() -> Run {
         progress: false,
         max_inverted: 0,
         reduced_modes: 0,
+        reduced_min_nodes: 0,
     })
     .expect("simulate");
     assert!(s.failures.is_empty());

@@ -55,6 +55,9 @@ pub struct SimOptions {
     /// FE pieces as a frame and this many modes each (`Options::reduced_modes`; 0: the full
     /// FE model).
     pub reduced_modes: usize,
+    /// With `reduced_modes`, only pieces of at least this many nodes are reduced
+    /// (`Options::reduced_min_nodes`; 0: every piece).
+    pub reduced_min_nodes: usize,
 }
 
 /// Why a run could not start or finish writing (runtime failures are not errors: they are
@@ -583,6 +586,7 @@ pub fn run(opts: &SimOptions) -> Result<Summary, SimError> {
         integrator: opts.integrator,
         threads: opts.threads.max(1),
         reduced_modes: opts.reduced_modes,
+        reduced_min_nodes: opts.reduced_min_nodes,
         ..Options::default()
     };
     let mut world = World::new(&model, options).map_err(|e| {

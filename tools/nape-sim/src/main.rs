@@ -62,6 +62,10 @@ struct Args {
     /// docs/runtime.md, "Reduced FE pieces"); 0: the full corotated FE model.
     #[arg(long, default_value_t = 0)]
     reduced_modes: usize,
+    /// With --reduced-modes, reduce only the FE pieces of at least N nodes; the smaller ones
+    /// stay full FE (0: every piece).
+    #[arg(long, default_value_t = 0)]
+    reduced_min_nodes: usize,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
         progress: !a.quiet,
         max_inverted: a.max_inverted,
         reduced_modes: a.reduced_modes,
+        reduced_min_nodes: a.reduced_min_nodes,
     };
     match run(&opts) {
         Ok(s) if s.failures.is_empty() => {

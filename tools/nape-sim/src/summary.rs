@@ -80,6 +80,8 @@ pub struct Summary {
     pub integrator: String,
     /// FE pieces reduced to a frame and this many modes each (0: the full FE model).
     pub reduced_modes: usize,
+    /// `--reduced-min-nodes` (0: every piece reduced when `reduced_modes` > 0).
+    pub reduced_min_nodes: usize,
     /// Steps planned.
     pub steps_planned: usize,
     /// Simulated duration planned, s.
@@ -145,6 +147,7 @@ impl Summary {
                 Integrator::Bdf2 => "bdf2".into(),
             },
             reduced_modes: opts.reduced_modes,
+            reduced_min_nodes: opts.reduced_min_nodes,
             steps_planned: steps,
             duration_s: steps as f64 * opts.dt,
             time_s: 0.0,

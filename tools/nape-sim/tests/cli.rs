@@ -322,6 +322,25 @@ fn reduced_fe_pieces_run_with_fewer_unknowns_and_are_recorded_in_the_summary() {
         dofs[0],
         dofs[1]
     );
+    // Only the sample's hex (8 nodes) reduced: fewer unknowns than full, more than all.
+    let out = dir.path().join("run-partly");
+    let o = run(&[
+        s(&model),
+        "--out",
+        s(&out),
+        "--dt",
+        "0.02",
+        "--reduced-modes",
+        "4",
+        "--reduced-min-nodes",
+        "7",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sm = summary(&out);
+    assert_eq!(sm["failures"], serde_json::json!([]));
+    assert_eq!(sm["reduced_min_nodes"], 7);
+    let partly = sm["counts"]["dofs"].as_u64().expect("dofs");
+    assert!(dofs[1] < partly && partly < dofs[0], "{dofs:?} {partly}");
 }
 
 #[test]

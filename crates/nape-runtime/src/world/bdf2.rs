@@ -86,7 +86,8 @@ impl World {
     /// Shifts the state to BDF2's backward Euler start `x₀ + (x₀ − x₋₁) / 3` (and the same
     /// for velocities), `prev` being the state one step back.
     pub(super) fn shift_to_bdf2_start(&mut self, prev: &History) {
-        for p in self.shift..self.x.len() {
+        for i in 0..self.free.len() {
+            let p = self.free[i];
             self.x[p] = shifted(&self.x[p], &prev.x[p]);
             self.v[p] = shifted(&self.v[p], &prev.v[p]);
         }

@@ -304,9 +304,38 @@ impl World {
                  reduced"
             )));
         }
-        // The unknowns without those nodes: the bodies' move down.
-        let removed = 3 * fe_nodes;
-        self.shift = fe_nodes;
+        // The pieces reduced: those of at least `reduced_min_nodes` nodes (smaller ones stay
+        // full FE), numbered in order.
+        let mut piece_nodes: Vec<Vec<usize>> = vec![Vec::new(); pieces.len()];
+        for (n, p) in piece_of_node.iter().enumerate() {
+            if let Some(p) = *p {
+                piece_nodes[p].push(n);
+            }
+        }
+        let min_nodes = self.options.reduced_min_nodes;
+        let mut reduced_index = vec![None; pieces.len()];
+        let mut chosen = Vec::new();
+        for (p, nodes) in piece_nodes.iter().enumerate() {
+            if nodes.len() >= min_nodes {
+                reduced_index[p] = Some(chosen.len());
+                chosen.push(p);
+            }
+        }
+        let mut owner: Vec<Option<(usize, usize)>> = vec![None; np];
+        for (c, &p) in chosen.iter().enumerate() {
+            for (local, &n) in piece_nodes[p].iter().enumerate() {
+                owner[n] = Some((c, local));
+            }
+        }
+        ties.retain(|&(_, a, _)| piece_of_node[a].is_some_and(|p| reduced_index[p].is_some()));
+        // The unknowns without those nodes: the free particles renumbered in order, the
+        // bodies' move down.
+        self.free = (0..np).filter(|&n| owner[n].is_none()).collect();
+        self.dof_of = vec![usize::MAX; np];
+        for (i, &n) in self.free.iter().enumerate() {
+            self.dof_of[n] = 3 * i;
+        }
+        let removed = 3 * (np - self.free.len());
         self.ndof -= removed;
         for b in &mut self.bodies {
             if let Some(d) = b.dof.as_mut() {
@@ -318,16 +347,9 @@ impl World {
                 side.1 -= removed;
             }
         }
-        let mut owner: Vec<Option<(usize, usize)>> = vec![None; np];
-        let mut piece_nodes: Vec<Vec<usize>> = vec![Vec::new(); pieces.len()];
-        for (n, p) in piece_of_node.iter().enumerate() {
-            if let Some(p) = *p {
-                owner[n] = Some((p, piece_nodes[p].len()));
-                piece_nodes[p].push(n);
-            }
-        }
-        let mut built = Vec::with_capacity(pieces.len());
-        for (p, elements) in pieces.iter().enumerate() {
+        let mut built = Vec::with_capacity(chosen.len());
+        for &p in &chosen {
+            let elements = &pieces[p];
             let nodes = &piece_nodes[p];
             let masses: Vec<f64> = nodes.iter().map(|&n| self.mass[n]).collect();
             let mass: f64 = masses.iter().sum();
@@ -409,6 +431,12 @@ impl World {
         }
         self.elements
             .retain(|el| owner[el.nodes[0] as usize].is_none());
+        for el in &mut self.elements {
+            let dof_of = &self.dof_of;
+            el.dofs = el
+                .nodes
+                .map(|n| dof_of.get(n as usize).map_or(0, |&d| d as u32));
+        }
         for &(s, _, _) in &ties {
             self.absorbed[s] = true;
         }
@@ -420,9 +448,10 @@ impl World {
             };
             let owners: Vec<Option<(usize, usize)>> =
                 idx[..n].iter().map(|&i| owner[i as usize]).collect();
-            let Some(Some((piece, _))) = owners.first().copied() else {
+            if owners.iter().all(Option::is_none) {
                 continue;
-            };
+            }
+            let piece = owners[0].map_or(usize::MAX, |o| o.0);
             if owners.iter().any(|o| o.map(|o| o.0) != Some(piece)) {
                 return Err(RuntimeError::Unsupported(format!(
                     "point {p} interpolates nodes of more than one FE piece (or a reduced and \

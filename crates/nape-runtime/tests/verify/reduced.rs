@@ -293,3 +293,43 @@ fn ties_inside_a_reduced_piece_become_its_modal_stiffness() {
         );
     }
 }
+
+#[test]
+fn pieces_below_the_size_limit_stay_full_fe() {
+    // The sample's hex (8 nodes) reduced, its wedge (6) and tet (4) kept: the unknowns of
+    // the full model less the hex's nodes plus a frame and 4 modes, and at the first instant
+    // every piece's momentum balance is the full model's.
+    let model = nape_format::sample::sample_model();
+    let masses = model.fe_bodies[0].node_masses.clone();
+    let partly = Options {
+        reduced_min_nodes: 7,
+        ..reduced(4, Integrator::BackwardEuler, 0)
+    };
+    let dt = 1e-9;
+    let mut full = World::new(&model, reduced(0, Integrator::BackwardEuler, 0)).unwrap();
+    let mut part = World::new(&model, partly).unwrap();
+    assert_eq!(part.dofs(), full.dofs() - 3 * 8 + 6 + 4);
+    full.step(dt).unwrap();
+    part.step(dt).unwrap();
+    for p in [
+        (0..8).collect::<Vec<_>>(),
+        (8..14).collect(),
+        (14..18).collect(),
+    ] {
+        let a = mean_velocity(&full, &masses, &p) / dt;
+        let b = mean_velocity(&part, &masses, &p) / dt;
+        assert!(
+            (a - b).norm() <= 1e-5 * a.norm().max(10.0),
+            "piece {p:?}: {a} vs {b}"
+        );
+    }
+    // The kept pieces' nodes keep their own state; the reduced one's refuse it.
+    assert!(part.set_particle_velocity(8, [0.0; 3]).is_ok());
+    assert!(part.set_particle_velocity(0, [0.0; 3]).is_err());
+    let mut part = World::new(&model, partly).unwrap();
+    for k in 0..120 {
+        if let Err(e) = part.step(1.0 / 60.0) {
+            panic!("step {k} failed: {e}");
+        }
+    }
+}
