@@ -228,6 +228,9 @@ def test_reduced_fe_pieces_step_the_flexion_close_to_the_full_model(flexion_path
     # Another model (a frame and 12 modes per FE piece), so not the same skin, but within
     # millimetres of it after half a second.
     assert 0.0 < gap.max() < 5e-3, gap.max()
+    # Only the large pieces reduced: more unknowns than every piece reduced, fewer than none.
+    partly = model.world(reduced_modes=12, reduced_min_nodes=300)
+    assert reduced.dofs < partly.dofs < full.dofs, (reduced.dofs, partly.dofs, full.dofs)
 
 
 def test_bdf2_steps_the_flexion_close_to_backward_euler(flexion_path):

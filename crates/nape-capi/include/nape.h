@@ -173,6 +173,11 @@ typedef struct {
    * corotated FE model; docs/runtime.md, "Reduced FE pieces").
    */
   size_t reduced_modes;
+  /**
+   * With `reduced_modes`, only pieces of at least this many nodes are reduced; the smaller
+   * ones stay full FE (0: every piece).
+   */
+  size_t reduced_min_nodes;
 } NapeOptions;
 
 /**

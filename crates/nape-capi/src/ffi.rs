@@ -124,6 +124,9 @@ pub struct NapeOptions {
     /// Every FE piece as a rigid frame plus this many lowest vibration modes (0: the full
     /// corotated FE model; docs/runtime.md, "Reduced FE pieces").
     pub reduced_modes: usize,
+    /// With `reduced_modes`, only pieces of at least this many nodes are reduced; the smaller
+    /// ones stay full FE (0: every piece).
+    pub reduced_min_nodes: usize,
 }
 
 /// Kinetic and potential energy at the last evaluation, J.
@@ -562,6 +565,7 @@ pub unsafe extern "C" fn nape_options_default(out: *mut NapeOptions) -> NapeStat
             fail_on_inversion: d.fail_on_inversion,
             max_speed: d.max_speed,
             reduced_modes: d.reduced_modes,
+            reduced_min_nodes: d.reduced_min_nodes,
         };
         // SAFETY: NULL or valid for one write (contract).
         unsafe { write_out(out, "out", o) }
@@ -610,6 +614,7 @@ pub unsafe extern "C" fn nape_world_new(
             opts.fail_on_inversion = o.fail_on_inversion;
             opts.max_speed = o.max_speed;
             opts.reduced_modes = o.reduced_modes;
+            opts.reduced_min_nodes = o.reduced_min_nodes;
         }
         let world = World::new(&m.model, opts)?;
         let w = Box::new(NapeWorld {

@@ -333,6 +333,7 @@ fn the_last_error_is_per_thread_and_survives_successful_calls() {
         fail_on_inversion: true,
         max_speed: 1.0,
         reduced_modes: 9,
+        reduced_min_nodes: 9,
     };
     assert_eq!(
         unsafe { nape_options_default(&mut options) },
@@ -341,6 +342,7 @@ fn the_last_error_is_per_thread_and_survives_successful_calls() {
     assert_eq!(options.integrator, NapeIntegrator::BackwardEuler);
     assert_eq!(options.threads, 1);
     assert_eq!(options.reduced_modes, 0);
+    assert_eq!(options.reduced_min_nodes, 0);
     assert_eq!(
         last_error(),
         here,
@@ -365,6 +367,7 @@ fn bad_options_are_refused() {
         fail_on_inversion: false,
         max_speed: 100.0,
         reduced_modes: 0,
+        reduced_min_nodes: 0,
     };
     let mut world = null_mut();
     let s = unsafe { nape_world_new(model, &options, &mut world) };

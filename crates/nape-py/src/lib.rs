@@ -166,8 +166,9 @@ impl Model {
 
     /// A new world at time 0 in the rest pose. `integrator` is "backward_euler" (the
     /// default), "trapezoidal" or "bdf2"; `reduced_modes` > 0 moves every FE piece as a rigid frame
-    /// plus that many vibration modes (docs/runtime.md, "Reduced FE pieces").
-    #[pyo3(signature = (*, integrator = "backward_euler", newton_iterations = 0, threads = 1, fail_on_inversion = false, reduced_modes = 0))]
+    /// plus that many vibration modes (docs/runtime.md, "Reduced FE pieces"), only the pieces
+    /// of at least `reduced_min_nodes` nodes when that is > 0.
+    #[pyo3(signature = (*, integrator = "backward_euler", newton_iterations = 0, threads = 1, fail_on_inversion = false, reduced_modes = 0, reduced_min_nodes = 0))]
     fn world(
         &self,
         integrator: &str,
@@ -175,6 +176,7 @@ impl Model {
         threads: usize,
         fail_on_inversion: bool,
         reduced_modes: usize,
+        reduced_min_nodes: usize,
     ) -> PyResult<World> {
         let integrator = match integrator {
             "backward_euler" => Integrator::BackwardEuler,
@@ -195,6 +197,7 @@ impl Model {
             threads,
             fail_on_inversion,
             reduced_modes,
+            reduced_min_nodes,
             ..Options::default()
         };
         let world = nape_runtime::World::new(&self.model, options).map_err(runtime_err)?;
@@ -274,6 +277,13 @@ impl World {
     #[getter]
     fn body_count(&self) -> usize {
         self.counts.bodies
+    }
+
+    /// Unknowns of the step's linear system (particle, body, reduced frame and mode
+    /// velocities; constraint rows not counted).
+    #[getter]
+    fn dofs(&self) -> usize {
+        self.world.dofs()
     }
 
     /// FE bodies.
