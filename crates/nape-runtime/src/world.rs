@@ -14,7 +14,8 @@
 //! `x₁ = x₀ ⊕ h [(1 − θ) v₀ + θ v₁]` (rigid rotations by the exponential map in the body
 //! frame). The gyroscopic torque `−ω × I ω` is evaluated at `ω_θ = (1 − θ) ω₀ + θ ω₁`
 //! (the implicit midpoint for θ = 1/2, which conserves both the energy and the angular
-//! momentum of a free body). Each Newton iteration solves
+//! momentum of a free body). BDF2 ([`Integrator::Bdf2`]) is the backward Euler step of
+//! `⅔ h` from a shifted start (`bdf2.rs`). Each Newton iteration solves
 //! `[A Gᵀ; G −εI] [Δv; μ] = [R; b − G v]` with `A = M + hθ C + (hθ)² K` (C and K the
 //! damping and stiffness matrices, symmetrised: warped FE stiffness, line tangents with the
 //! geometric term of compressed lines and negative slopes dropped), assembled into a pattern

@@ -15,6 +15,10 @@
 //! element model sees them; here the strain is linear in the frame). Forces at a node or an
 //! embedded point reach the frame and the modes through the point's Jacobian
 //! `[I, −R [sₓ], R Φₓ]`.
+//!
+//! Pieces that tie springs hold rigidly to each other are one piece here, the ties part of
+//! its `K` (linearized at rest). With [`crate::Options::reduced_min_nodes`] the pieces below
+//! that size stay full FE; their nodes keep their unknowns.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use nape_format::{Anchor, Model, Motion, SpringKind};
@@ -238,65 +242,14 @@ impl World {
             })
             .filter(|&(_, a, b)| piece_of_node[a].is_some() && piece_of_node[b].is_some())
             .collect();
-        // Only pieces that their ties hold rigidly to each other are joined: three ties or
-        // more whose ends span a plane on both sides. Fewer would leave the two free to move
-        // against each other, a mechanism that linear modes cannot carry through large
-        // motion; those ties stay springs between two reduced pieces.
-        let mut ends: std::collections::BTreeMap<(usize, usize), TieEnds> = Default::default();
-        for &(_, a, b) in &ties {
-            let (pa, pb) = (piece_of_node[a].unwrap_or(0), piece_of_node[b].unwrap_or(0));
-            let (key, (xa, xb)) = if pa <= pb {
-                ((pa, pb), (self.x[a], self.x[b]))
-            } else {
-                ((pb, pa), (self.x[b], self.x[a]))
-            };
-            let e = ends.entry(key).or_default();
-            e.0.push(xa);
-            e.1.push(xb);
-        }
-        ties.retain(|&(_, a, b)| {
-            let (pa, pb) = (piece_of_node[a].unwrap_or(0), piece_of_node[b].unwrap_or(0));
-            pa == pb
-                || ends
-                    .get(&(pa.min(pb), pa.max(pb)))
-                    .is_some_and(|(ea, eb)| spans_a_plane(ea) && spans_a_plane(eb))
-        });
-        let mut joined: Vec<usize> = (0..pieces.len()).collect();
-        fn root(joined: &mut [usize], mut p: usize) -> usize {
-            while joined[p] != p {
-                joined[p] = joined[joined[p]];
-                p = joined[p];
-            }
-            p
-        }
-        for &(_, a, b) in &ties {
-            let (ra, rb) = (
-                root(&mut joined, piece_of_node[a].unwrap_or(0)),
-                root(&mut joined, piece_of_node[b].unwrap_or(0)),
-            );
-            joined[ra.max(rb)] = ra.min(rb);
-        }
-        let mut compact = vec![usize::MAX; pieces.len()];
-        let mut merged = 0;
-        for p in 0..pieces.len() {
-            let r = root(&mut joined, p);
-            if compact[r] == usize::MAX {
-                compact[r] = merged;
-                merged += 1;
-            }
-            compact[p] = compact[r];
-        }
-        for slot in piece_of_node.iter_mut().flatten() {
-            *slot = compact[*slot];
-        }
+        let merged = join_tied_pieces(&mut piece_of_node, pieces.len(), &mut ties, &self.x);
         let mut pieces: Vec<Vec<usize>> = vec![Vec::new(); merged];
         for (e, el) in self.elements.iter().enumerate() {
             if let Some(p) = piece_of_node[el.nodes[0] as usize] {
                 pieces[p].push(e);
             }
         }
-        // Every FE node is in a piece (its nodes become the particles without unknowns,
-        // which lead the particle list).
+        // Every FE node is in a piece.
         let fe_nodes = self.fe_node_offsets.last().copied().unwrap_or(0);
         if let Some(n) = (0..fe_nodes).find(|&n| piece_of_node[n].is_none()) {
             return Err(RuntimeError::Unsupported(format!(
@@ -611,6 +564,67 @@ impl World {
             }
         }
     }
+}
+
+/// Joins the pieces (`piece_of_node`, `count` of them) that `ties` (spring, particle,
+/// particle) hold rigidly to each other, relabelling the nodes with the joined pieces'
+/// numbers, and keeps in `ties` only those inside a joined piece; returns the number of
+/// pieces. Rigidly means three ties or more whose ends span a plane on both sides: fewer
+/// leave the two free to move against each other, a mechanism that linear modes cannot carry
+/// through large motion, and those ties stay springs between two reduced pieces.
+fn join_tied_pieces(
+    piece_of_node: &mut [Option<usize>],
+    count: usize,
+    ties: &mut Vec<(usize, usize, usize)>,
+    x: &[Vector3<f64>],
+) -> usize {
+    let piece = |n: usize| piece_of_node[n].unwrap_or(0);
+    let mut ends: std::collections::BTreeMap<(usize, usize), TieEnds> = Default::default();
+    for &(_, a, b) in ties.iter() {
+        let (pa, pb) = (piece(a), piece(b));
+        let (key, (xa, xb)) = if pa <= pb {
+            ((pa, pb), (x[a], x[b]))
+        } else {
+            ((pb, pa), (x[b], x[a]))
+        };
+        let e = ends.entry(key).or_default();
+        e.0.push(xa);
+        e.1.push(xb);
+    }
+    ties.retain(|&(_, a, b)| {
+        let (pa, pb) = (piece(a), piece(b));
+        pa == pb
+            || ends
+                .get(&(pa.min(pb), pa.max(pb)))
+                .is_some_and(|(ea, eb)| spans_a_plane(ea) && spans_a_plane(eb))
+    });
+    // Union–find over the pieces, then the roots numbered in order.
+    fn root(joined: &mut [usize], mut p: usize) -> usize {
+        while joined[p] != p {
+            joined[p] = joined[joined[p]];
+            p = joined[p];
+        }
+        p
+    }
+    let mut joined: Vec<usize> = (0..count).collect();
+    for &(_, a, b) in ties.iter() {
+        let (ra, rb) = (root(&mut joined, piece(a)), root(&mut joined, piece(b)));
+        joined[ra.max(rb)] = ra.min(rb);
+    }
+    let mut number = vec![usize::MAX; count];
+    let mut merged = 0;
+    for p in 0..count {
+        let r = root(&mut joined, p);
+        if number[r] == usize::MAX {
+            number[r] = merged;
+            merged += 1;
+        }
+        number[p] = number[r];
+    }
+    for slot in piece_of_node.iter_mut().flatten() {
+        *slot = number[*slot];
+    }
+    merged
 }
 
 /// The tie ends on either side of a pair of pieces.
