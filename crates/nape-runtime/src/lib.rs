@@ -1,9 +1,10 @@
 //! The nape runtime: loads a baked model ([`nape_format::Model`]) and steps it (DESIGN §2,
 //! `docs/runtime.md`). [`World`] holds the state — FE nodes and simulated skin vertices as
 //! particles, dynamic rigid bodies with body-frame angular velocities, kinematic bodies
-//! driven through the joint tree — and [`World::step`] advances it with backward Euler or
-//! trapezoidal (Newmark γ = 1/2, β = 1/4), one linearized solve or Newton iterations, joints
-//! and joint limits as rows of a KKT system solved by `nape-linalg`.
+//! driven through the joint tree — and [`World::step`] advances it with backward Euler,
+//! trapezoidal (Newmark γ = 1/2, β = 1/4) or BDF2, one linearized solve or Newton iterations,
+//! joints and joint limits as rows of a KKT system solved by `nape-linalg`; FE pieces can be
+//! reduced to a frame and their lowest modes ([`Options::reduced_modes`]).
 //!
 //! ```
 //! use nape_runtime::{Options, World};
