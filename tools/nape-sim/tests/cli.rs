@@ -294,53 +294,42 @@ fn a_runtime_error_names_the_failed_step_and_records_the_last_state_once() {
     assert_eq!(sm["vtu_frames"], 1);
 }
 
+/// Runs the sample model at dt = 0.02 s into `dir/name` with `extra` arguments; asserts that it
+/// completed without a failure and returns its summary.
+fn sample_run(dir: &Path, name: &str, extra: &[&str]) -> serde_json::Value {
+    let model = sample(dir);
+    let out = dir.join(name);
+    let mut args = vec![s(&model), "--out", s(&out), "--dt", "0.02"];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sm = summary(&out);
+    assert_eq!(sm["failures"], serde_json::json!([]), "{extra:?}");
+    sm
+}
+
 #[test]
 fn reduced_fe_pieces_run_with_fewer_unknowns_and_are_recorded_in_the_summary() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let model = sample(dir.path());
-    let mut dofs = Vec::new();
-    for modes in ["0", "4"] {
-        let out = dir.path().join(format!("run-{modes}"));
-        let o = run(&[
-            s(&model),
-            "--out",
-            s(&out),
-            "--dt",
-            "0.02",
-            "--reduced-modes",
-            modes,
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let sm = summary(&out);
-        assert_eq!(sm["failures"], serde_json::json!([]), "{modes} modes");
-        assert_eq!(sm["reduced_modes"].to_string(), modes);
-        dofs.push(sm["counts"]["dofs"].as_u64().expect("dofs"));
-    }
+    let dofs = |sm: &serde_json::Value| sm["counts"]["dofs"].as_u64().expect("dofs");
+    let full = sample_run(dir.path(), "run-0", &["--reduced-modes", "0"]);
+    let reduced = sample_run(dir.path(), "run-4", &["--reduced-modes", "4"]);
+    assert_eq!(full["reduced_modes"], 0);
+    assert_eq!(reduced["reduced_modes"], 4);
     assert!(
-        dofs[1] < dofs[0],
+        dofs(&reduced) < dofs(&full),
         "unknowns full {} vs reduced {}",
-        dofs[0],
-        dofs[1]
+        dofs(&full),
+        dofs(&reduced)
     );
     // Only the sample's hex (8 nodes) reduced: fewer unknowns than full, more than all.
-    let out = dir.path().join("run-partly");
-    let o = run(&[
-        s(&model),
-        "--out",
-        s(&out),
-        "--dt",
-        "0.02",
-        "--reduced-modes",
-        "4",
-        "--reduced-min-nodes",
-        "7",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sm = summary(&out);
-    assert_eq!(sm["failures"], serde_json::json!([]));
-    assert_eq!(sm["reduced_min_nodes"], 7);
-    let partly = sm["counts"]["dofs"].as_u64().expect("dofs");
-    assert!(dofs[1] < partly && partly < dofs[0], "{dofs:?} {partly}");
+    let partly = sample_run(
+        dir.path(),
+        "run-partly",
+        &["--reduced-modes", "4", "--reduced-min-nodes", "7"],
+    );
+    assert_eq!(partly["reduced_min_nodes"], 7);
+    assert!(dofs(&reduced) < dofs(&partly) && dofs(&partly) < dofs(&full));
 }
 
 #[test]
@@ -349,22 +338,11 @@ fn bdf2_runs_and_is_recorded_in_the_summary() {
     // and BDF2 trips the speed limit at step 21 where backward Euler keeps going
     // (docs/runtime.md, "Integrator choice").
     let dir = tempfile::tempdir().expect("tempdir");
-    let model = sample(dir.path());
-    let out = dir.path().join("run");
-    let o = run(&[
-        s(&model),
-        "--out",
-        s(&out),
-        "--dt",
-        "0.02",
-        "--integrator",
-        "bdf2",
-        "--duration",
-        "0.2",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sm = summary(&out);
-    assert_eq!(sm["failures"], serde_json::json!([]));
+    let sm = sample_run(
+        dir.path(),
+        "run",
+        &["--integrator", "bdf2", "--duration", "0.2"],
+    );
     assert_eq!(sm["integrator"], "bdf2");
     assert_eq!(sm["steps"], sm["steps_planned"]);
 }
