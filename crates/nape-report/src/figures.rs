@@ -339,7 +339,7 @@ pub struct ErrorPoint {
     pub wall_ms_per_sim_s: f64,
     /// RMS skin error against the reference, mm.
     pub rms_skin_mm: f64,
-    /// `backward-euler` (blue), `newmark` (green), anything else grey.
+    /// `backward-euler` (blue), `newmark` (green), `bdf2` (orange), anything else grey.
     pub integrator: String,
     /// On the Pareto front (joined in red).
     pub on_front: bool,
@@ -393,10 +393,11 @@ pub fn error_plot(
             .draw()
             .map_err(plot_error)?;
         let grey = RGBColor(120, 120, 120);
-        let known = ["backward-euler", "newmark"];
+        let known = ["backward-euler", "newmark", "bdf2"];
         for (name, colour) in [
             ("backward-euler", RGBColor(40, 90, 210)),
             ("newmark", RGBColor(30, 150, 60)),
+            ("bdf2", RGBColor(230, 130, 20)),
             ("other", grey),
         ] {
             let mine: Vec<&&ErrorPoint> = points

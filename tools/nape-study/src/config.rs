@@ -195,6 +195,8 @@ pub enum IntegratorChoice {
     BackwardEuler,
     /// Newmark γ = 1/2, β = 1/4 (trapezoidal).
     Newmark,
+    /// BDF2.
+    Bdf2,
 }
 
 impl IntegratorChoice {
@@ -203,6 +205,7 @@ impl IntegratorChoice {
         match self {
             IntegratorChoice::BackwardEuler => "backward-euler",
             IntegratorChoice::Newmark => "newmark",
+            IntegratorChoice::Bdf2 => "bdf2",
         }
     }
 
@@ -211,6 +214,7 @@ impl IntegratorChoice {
         match self {
             IntegratorChoice::BackwardEuler => nape_runtime::Integrator::BackwardEuler,
             IntegratorChoice::Newmark => nape_runtime::Integrator::Trapezoidal,
+            IntegratorChoice::Bdf2 => nape_runtime::Integrator::Bdf2,
         }
     }
 }
@@ -406,8 +410,9 @@ impl Study {
             .map(|n| match n.as_str() {
                 "backward-euler" => Ok(IntegratorChoice::BackwardEuler),
                 "newmark" => Ok(IntegratorChoice::Newmark),
+                "bdf2" => Ok(IntegratorChoice::Bdf2),
                 other => Err(bad(format!(
-                    "[error] unknown integrator `{other}` (backward-euler, newmark)"
+                    "[error] unknown integrator `{other}` (backward-euler, newmark, bdf2)"
                 ))),
             })
             .collect::<Result<Vec<_>, _>>()?;

@@ -61,6 +61,7 @@ impl Setting {
             match self.integrator {
                 IntegratorChoice::BackwardEuler => "be",
                 IntegratorChoice::Newmark => "nm",
+                IntegratorChoice::Bdf2 => "bdf2",
             },
             self.rate,
             self.newton_iterations,

@@ -152,7 +152,7 @@ pub struct SimStage {
     pub scenes: Vec<String>,
     /// Time step, s (default 1/60).
     pub dt: Option<f64>,
-    /// `backward-euler` (default) or `newmark`.
+    /// `backward-euler` (default), `newmark` or `bdf2` (nape-sim's `--integrator`).
     pub integrator: Option<String>,
     /// A VTU frame every N steps (default 10); the report renders these frames.
     pub vtu_every: Option<usize>,
