@@ -637,6 +637,36 @@ mod tests {
     }
 
     #[test]
+    fn integrators_parse_by_name_and_an_unknown_one_is_refused() {
+        let load = |list: &str| {
+            let dir = tempfile::tempdir().expect("temp dir");
+            let text = std::fs::read_to_string(quick_toml())
+                .expect("quick.toml")
+                .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+                .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
+                .replace(
+                    "integrators = [\"backward-euler\", \"newmark\"]",
+                    &format!("integrators = {list}"),
+                );
+            let study = dir.path().join("integrators.toml");
+            std::fs::write(&study, text).expect("write");
+            std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+            Study::load(&study, false)
+        };
+        let s = load("[\"bdf2\", \"newmark\"]").expect("bdf2 and newmark");
+        assert_eq!(
+            s.integrators,
+            [IntegratorChoice::Bdf2, IntegratorChoice::Newmark]
+        );
+        assert_eq!(s.integrators[0].runtime(), nape_runtime::Integrator::Bdf2);
+        let msg = load("[\"rk4\"]").expect_err("rk4").to_string();
+        assert!(
+            msg.contains("integrators.toml") && msg.contains("rk4"),
+            "{msg}"
+        );
+    }
+
+    #[test]
     fn bad_mesh_variants_are_refused_with_the_file_named() {
         // quick.toml already has a [mesh]: a second one is a TOML error naming the file.
         let msg = with_mesh("[mesh]\nvariants = []")
