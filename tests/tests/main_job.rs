@@ -527,7 +527,7 @@ fn study_in_report(out: &Path, html: &str, md: &str) {
         col(&head, "verdict"),
         col(&head, "case"),
     );
-    for name in ["backward-euler", "newmark"] {
+    for name in ["backward-euler", "newmark", "bdf2"] {
         let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[integrator] == name).collect();
         assert!(mine.len() >= 40, "{name}: {} cases", mine.len());
         let n = |v: &str| mine.iter().filter(|r| r[verdict] == v).count();

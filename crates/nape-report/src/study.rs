@@ -312,7 +312,8 @@ fn default_verdict(rows: &[&ErrorRow]) -> String {
 fn stability(b: &mut Builder, rows: &[StabilityRow]) {
     b.doc.paragraph(
         "nape-study's grid of stiff and extreme cases on the study's first scene bake, drives \
-         removed, each run with both integrators (docs/study.md, \"Stability grid\"): stable \
+         removed, each run with every integrator (backward Euler, Newmark, BDF2; docs/study.md, \
+         \"Stability grid\"): stable \
          (finite and bounded), flagged-by-runtime (the runtime returned an error or flagged \
          the energy growth), silent-failure (non-finite or unbounded and not reported: a \
          runtime bug), not-applicable (the model lacks what the case changes).",

@@ -200,6 +200,13 @@ pub enum IntegratorChoice {
 }
 
 impl IntegratorChoice {
+    /// Every integrator, in the order of the stability grid and its tables.
+    pub const ALL: [IntegratorChoice; 3] = [
+        IntegratorChoice::BackwardEuler,
+        IntegratorChoice::Newmark,
+        IntegratorChoice::Bdf2,
+    ];
+
     /// The name in files and tables.
     pub fn name(self) -> &'static str {
         match self {

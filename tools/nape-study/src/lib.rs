@@ -10,7 +10,7 @@
 //!   then every setting of the sweep, its skin and FE-node errors at common sample times
 //!   and its wall and on-CPU time per simulated second;
 //! - [`stability`] is the grid of stiff and extreme cases built in memory on
-//!   `nape_format::sample::sample_model`, run with both integrators, with a verdict each;
+//!   `nape_format::sample::sample_model`, run with every integrator (backward Euler, Newmark, BDF2), with a verdict each;
 //! - [`output`] writes the CSV files, the Pareto plots and the Markdown summary;
 //! - [`peers`] is nape beside MuJoCo and the SOFA-style cantilever (a study file with a
 //!   `[peers]` table).

@@ -439,7 +439,7 @@ pub fn summary(
             .count()
     };
     s.push_str("| integrator | cases | stable | flagged-by-runtime | silent-failure | not-applicable |\n|---|---|---|---|---|---|\n");
-    for i in [IntegratorChoice::BackwardEuler, IntegratorChoice::Newmark] {
+    for i in IntegratorChoice::ALL {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} |",

@@ -1,6 +1,6 @@
 //! The stability grid: stiff and extreme cases built in memory on a small model (the
 //! study's first scene bake: on the phantom the pruned jaw opening, 4 FE bodies and about
-//! 4,700 unknowns), each run with both integrators. The scene's drives are removed (the
+//! 4,700 unknowns), each run with every integrator. The scene's drives are removed (the
 //! mandible held, gravity kept), so that apart from the whip and the pose past the limit
 //! every case is a closed system whose energy can only fall or settle.
 //!
@@ -57,7 +57,7 @@ pub struct Case {
     pub changes: Vec<Change>,
 }
 
-/// The grid: 44 cases, each run with both integrators.
+/// The grid: 44 cases, each run with every integrator.
 pub fn grid() -> Vec<Case> {
     let case = |name: String, group: &'static str, dt: f64, changes: Vec<Change>| Case {
         name,
@@ -598,7 +598,7 @@ pub fn run_case(
     out
 }
 
-/// Runs the whole grid with both integrators, with a progress bar.
+/// Runs the whole grid with every integrator, with a progress bar.
 pub fn run_grid(
     base: &Model,
     duration: f64,
@@ -606,7 +606,7 @@ pub fn run_grid(
     progress: &indicatif::MultiProgress,
 ) -> Vec<Outcome> {
     let cases = grid();
-    let integrators = [IntegratorChoice::BackwardEuler, IntegratorChoice::Newmark];
+    let integrators = IntegratorChoice::ALL;
     let bar = progress.add(
         indicatif::ProgressBar::new((cases.len() * integrators.len()) as u64).with_style(
             indicatif::ProgressStyle::with_template(

@@ -148,7 +148,7 @@ fn quick_study() {
     ] {
         assert!(header.iter().any(|h| h == col), "stability CSV lacks {col}");
     }
-    for integrator in ["backward-euler", "newmark"] {
+    for integrator in ["backward-euler", "newmark", "bdf2"] {
         let n = cases
             .iter()
             .filter(|c| c["integrator"] == integrator)
