@@ -124,11 +124,6 @@ mod tests {
             assert!((p.cross(&q) - axis).norm() < 1e-15);
         }
     }
-}
-
-#[cfg(test)]
-mod lever_tests {
-    use super::*;
 
     /// `G`'s positive part by a symmetric eigendecomposition.
     fn eigen_clamp(s: &Vector3<f64>, f: &Vector3<f64>) -> Matrix3<f64> {

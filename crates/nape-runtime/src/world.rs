@@ -2710,12 +2710,17 @@ impl World {
                 // A changed active set changes the matrix: the direct strategy refactors, the
                 // stale one lets GMRES absorb the change.
                 let direct = self.options.linear_solver == LinearSolver::Direct;
-                self.solve(
+                if let Err(e) = self.solve(
                     &rhs,
                     &mut sol,
                     refactor || (direct && pass > 0),
                     &mut report,
-                )?;
+                ) {
+                    // Leave the world as it was before the step (BDF2's start is shifted,
+                    // later Newton iterations have moved the positions).
+                    self.restore_all();
+                    return Err(e);
+                }
                 refactor = false;
                 let mut changed = false;
                 for li in 0..self.limits.len() {
@@ -2783,12 +2788,14 @@ impl World {
                 break;
             }
         }
-        // The joints' reactions over the step: the last solve's multipliers of the rows that
-        // join the joint-frame origins (an impulse over h).
-        for (j, joint) in self.joints.iter().enumerate() {
-            if let Some(first) = joint.first_row {
-                let mu = &sol[self.ndof + first..self.ndof + first + 3];
-                self.joint_reaction[j] = Vector3::new(mu[0], mu[1], mu[2]) / h;
+        // BDF2: the joints' reactions over the step, the last solve's multipliers of the rows
+        // that join the joint-frame origins (an impulse over h), for the next step's levers.
+        if self.options.integrator == Integrator::Bdf2 {
+            for (j, joint) in self.joints.iter().enumerate() {
+                if let Some(first) = joint.first_row {
+                    let mu = &sol[self.ndof + first..self.ndof + first + 3];
+                    self.joint_reaction[j] = Vector3::new(mu[0], mu[1], mu[2]) / h;
+                }
             }
         }
         self.advance_positions(h, theta);

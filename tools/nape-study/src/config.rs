@@ -565,6 +565,24 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../pipelines/studies/quick.toml")
     }
 
+    /// quick.toml's text.
+    fn quick_text() -> String {
+        std::fs::read_to_string(quick_toml()).expect("quick.toml")
+    }
+
+    /// Loads `text` (quick.toml edited) as the study file `name` in a temporary directory, its
+    /// pipeline path made to reach the real one and its scene an empty `jaw.toml` beside it.
+    fn load_edited(name: &str, text: &str) -> Result<Study, StudyError> {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let text = text
+            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
+            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]");
+        let study = dir.path().join(name);
+        std::fs::write(&study, text).expect("write");
+        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
+        Study::load(&study, false)
+    }
+
     #[test]
     fn quick_overrides_apply() {
         let full = Study::load(&quick_toml(), false).expect("quick.toml loads");
@@ -581,31 +599,15 @@ mod tests {
 
     #[test]
     fn a_rate_off_the_sample_grid_is_refused_with_the_file_named() {
-        let dir = tempfile::tempdir().expect("temp dir");
-        let text = std::fs::read_to_string(quick_toml())
-            .expect("quick.toml")
-            .replace("rates = [30, 60, 120, 240]", "rates = [45]")
-            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
-            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]");
-        let study = dir.path().join("odd.toml");
-        std::fs::write(&study, text).expect("write");
-        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
-        let err = Study::load(&study, false).expect_err("45 does not divide 60");
+        let text = quick_text().replace("rates = [30, 60, 120, 240]", "rates = [45]");
+        let err = load_edited("odd.toml", &text).expect_err("45 does not divide 60");
         let msg = err.to_string();
         assert!(msg.contains("odd.toml") && msg.contains("rate 45"), "{msg}");
     }
 
     fn with_mesh(extra: &str) -> Result<Study, StudyError> {
-        let dir = tempfile::tempdir().expect("temp dir");
-        let text = std::fs::read_to_string(quick_toml())
-            .expect("quick.toml")
-            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
-            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
-            .replace("[stability]", &format!("{extra}\n[stability]"));
-        let study = dir.path().join("mesh.toml");
-        std::fs::write(&study, text).expect("write");
-        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
-        Study::load(&study, false)
+        let text = quick_text().replace("[stability]", &format!("{extra}\n[stability]"));
+        load_edited("mesh.toml", &text)
     }
 
     #[test]
@@ -624,19 +626,11 @@ mod tests {
             .map(|v| v.name.as_str())
             .collect();
         assert_eq!(names, ["res1"]);
-        let dir = tempfile::tempdir().expect("temp dir");
-        let text = std::fs::read_to_string(quick_toml())
-            .expect("quick.toml")
-            .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
-            .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
-            .replace(
-                "newton_tolerances = [1e-7, 1e-5]",
-                "newton_tolerances = [1e-7, 0.0]",
-            );
-        let study = dir.path().join("tol.toml");
-        std::fs::write(&study, text).expect("write");
-        std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
-        let msg = Study::load(&study, false).expect_err("0 m").to_string();
+        let text = quick_text().replace(
+            "newton_tolerances = [1e-7, 1e-5]",
+            "newton_tolerances = [1e-7, 0.0]",
+        );
+        let msg = load_edited("tol.toml", &text).expect_err("0 m").to_string();
         assert!(
             msg.contains("tol.toml") && msg.contains("newton_tolerances"),
             "{msg}"
@@ -646,19 +640,11 @@ mod tests {
     #[test]
     fn integrators_parse_by_name_and_an_unknown_one_is_refused() {
         let load = |list: &str| {
-            let dir = tempfile::tempdir().expect("temp dir");
-            let text = std::fs::read_to_string(quick_toml())
-                .expect("quick.toml")
-                .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
-                .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
-                .replace(
-                    "integrators = [\"backward-euler\", \"newmark\"]",
-                    &format!("integrators = {list}"),
-                );
-            let study = dir.path().join("integrators.toml");
-            std::fs::write(&study, text).expect("write");
-            std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
-            Study::load(&study, false)
+            let text = quick_text().replace(
+                "integrators = [\"backward-euler\", \"newmark\"]",
+                &format!("integrators = {list}"),
+            );
+            load_edited("integrators.toml", &text)
         };
         let s = load("[\"bdf2\", \"newmark\"]").expect("bdf2 and newmark");
         assert_eq!(
@@ -681,18 +667,11 @@ mod tests {
             .to_string();
         assert!(msg.contains("mesh.toml"), "{msg}");
         let strip = |extra: &str| {
-            let dir = tempfile::tempdir().expect("temp dir");
-            let text = std::fs::read_to_string(quick_toml()).expect("quick.toml");
+            let text = quick_text();
             let head = &text[..text.find("[mesh]").expect("a [mesh] section")];
             let tail = &text[text.find("[stability]").expect("[stability]")..];
-            let text = format!("{head}{extra}\n{tail}")
-                .replace("phantom-pipeline.toml", "../phantom-pipeline.toml")
-                .replace("scenes = [\"jaw-open\"]", "scenes = [\"jaw.toml\"]")
-                .replace("mesh_variants = [\"res1\"]", "");
-            let study = dir.path().join("mesh.toml");
-            std::fs::write(&study, text).expect("write");
-            std::fs::write(dir.path().join("jaw.toml"), "").expect("write");
-            Study::load(&study, false)
+            let text = format!("{head}{extra}\n{tail}").replace("mesh_variants = [\"res1\"]", "");
+            load_edited("mesh.toml", &text)
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         };

@@ -385,10 +385,9 @@ impl World {
         self.elements
             .retain(|el| owner[el.nodes[0] as usize].is_none());
         for el in &mut self.elements {
-            let dof_of = &self.dof_of;
-            el.dofs = el
-                .nodes
-                .map(|n| dof_of.get(n as usize).map_or(0, |&d| d as u32));
+            for k in 0..el.element.kind().node_count() {
+                el.dofs[k] = self.dof_of[el.nodes[k] as usize] as u32;
+            }
         }
         for &(s, _, _) in &ties {
             self.absorbed[s] = true;
